@@ -1,6 +1,7 @@
 """Checkpoints of long DEM runs: the whole loop state, written atomically (temporary file, then
 rename) every N macro steps, with a fingerprint of the run's inputs so that a resume never mixes
-two different runs."""
+two different runs. In a distributed run every rank writes its own file (its samples) and a
+resume happens only if every rank finds its file at the same macro step."""
 
 from __future__ import annotations
 
@@ -21,8 +22,14 @@ def fingerprint(*parts) -> str:
 class Checkpointer:
     """save(step, state) every `every` steps; load() the last one if its fingerprint matches."""
 
-    def __init__(self, path, every: int, key: str, resume: bool = True):
-        self.path = Path(path)
+    def __init__(self, path, every: int, key: str, resume: bool = True, comm=None):
+        from msdem.dem.parallel import SerialComm
+
+        self.comm = comm or SerialComm()
+        path = Path(path)
+        if self.comm.size > 1:  # checkpoint.pkl -> checkpoint.rank1of2.pkl
+            path = path.with_name(f"{path.stem}.rank{self.comm.rank}of{self.comm.size}{path.suffix}")
+        self.path = path
         self.every = int(every)
         self.key = key
         self.resume = resume
@@ -40,6 +47,15 @@ class Checkpointer:
         os.replace(tmp, self.path)
 
     def load(self):
+        state = self._load_local()
+        step = None if state is None else state.get("step")
+        if self.comm.size > 1 and not (self.comm.agree(step) and step is not None):
+            if step is not None:
+                log.warning("%s: the other ranks' checkpoints are missing or at another step, starting afresh", self.path)
+            return None
+        return state
+
+    def _load_local(self):
         if not (self.resume and self.path.exists()):
             return None
         try:

@@ -9,6 +9,10 @@ Sign: with n the outward area normal of a face, the element pushes its vertex k 
 with −S·n/3 (a stretched element, S > 0, pulls its vertices inward). Summing the three faces that
 meet at a vertex gives +S·n_opp/3, n_opp the outward normal of the face opposite it; this is
 what `forces` uses. Units: SI (m, s, kg, N, Pa).
+
+Distributed runs (`comm` from msdem.dem.parallel): the element arrays (D, stress, the law's
+samples) cover this rank's own elements only; vertex forces and the global sums are reduced
+over the ranks, and every rank advances all vertices identically.
 """
 
 from __future__ import annotations
@@ -88,19 +92,31 @@ class DEM:
     """Vertex dynamics of a tetrahedral mesh with a per-element material law."""
 
     def __init__(self, mesh: TetMesh, law, dt_safety: float = 0.5, check_cfl: bool = True,
-                 energy_limit_J: float | None = None):
+                 energy_limit_J: float | None = None, comm=None):
+        from msdem.dem.parallel import SerialComm, block_range
+
         if not 0 < dt_safety < (1 if check_cfl else 10):
             raise ValueError(f"dt_safety = {dt_safety} must lie in (0, 1): a fraction of the CFL limit")
         self.energy_limit_J = energy_limit_J  # DivergenceError when kinetic + strain energy exceeds it
         self.mesh = mesh
         self.law = law
+        self.comm = comm or SerialComm()
+        lo, hi = block_range(mesh.n_elements, self.comm.size, self.comm.rank)
+        self.owned = slice(lo, hi)  # this rank's elements (all of them when serial)
+        self.first_element = lo
+        n_law = getattr(law, "n", None)
+        if n_law is not None and n_law != hi - lo:
+            raise ValueError(f"rank {self.comm.rank}: the material law has {n_law} samples for {hi - lo} own elements")
+        self._tets = mesh.tets[self.owned]
+        self._shifts = mesh.shifts[self.owned]
         ref = mesh.vertex_positions()
         edges = np.transpose(ref[:, 1:] - ref[:, :1], (0, 2, 1))  # columns r_i* − r_0*
-        self.ref_edges_inv = np.linalg.inv(edges)
-        self.volume0 = np.linalg.det(edges) / 6.0
+        self.volume0_all = np.linalg.det(edges) / 6.0
+        self.ref_edges_inv = np.linalg.inv(edges[self.owned])
+        self.volume0 = self.volume0_all[self.owned]
         self.density = law.density_kg_m3
-        mass = np.zeros(len(mesh.nodes))
-        np.add.at(mass, mesh.tets.ravel(), np.repeat(self.density * self.volume0 / 4.0, 4))
+        mass = np.zeros(len(mesh.nodes))  # lumped masses of all vertices (every rank holds them all)
+        np.add.at(mass, mesh.tets.ravel(), np.repeat(self.density * self.volume0_all / 4.0, 4))
         self.mass = mass
         self.dt_cfl = self.critical_time_step()
         self.dt = dt_safety * self.dt_cfl
@@ -111,25 +127,30 @@ class DEM:
         a = v[:, _OPP[:, 1]] - v[:, _OPP[:, 0]]
         b = v[:, _OPP[:, 2]] - v[:, _OPP[:, 0]]
         areas = 0.5 * np.linalg.norm(np.cross(a, b), axis=-1)
-        altitude = 3.0 * self.volume0 / areas.max(axis=1)
+        altitude = 3.0 * self.volume0_all / areas.max(axis=1)
         return float(altitude.min() / self.law.max_wave_speed())
 
+    def _vertices(self, nodes, period) -> np.ndarray:
+        """(E_own, 4, 3) vertex positions of this rank's elements."""
+        return nodes[self._tets] + self._shifts * period
+
     def deformation(self, nodes, period) -> np.ndarray:
-        """eq. 5: D_e = [r1−r0 | r2−r0 | r3−r0] · [r1*−r0* | r2*−r0* | r3*−r0*]⁻¹."""
-        v = self.mesh.vertex_positions(nodes, period)
+        """eq. 5: D_e = [r1−r0 | r2−r0 | r3−r0] · [r1*−r0* | r2*−r0* | r3*−r0*]⁻¹ (own elements)."""
+        v = self._vertices(nodes, period)
         edges = np.transpose(v[:, 1:] - v[:, :1], (0, 2, 1))
         return edges @ self.ref_edges_inv
 
     def forces(self, nodes, period, stress) -> np.ndarray:
-        """eq. 11: vertex forces S·n_opp/3 (n_opp the outward area normal opposite the vertex)."""
-        v = self.mesh.vertex_positions(nodes, period)
+        """eq. 11: vertex forces S·n_opp/3 (n_opp the outward area normal opposite the vertex),
+        summed over the own elements and then over the ranks; stress: (E_own, 3, 3)."""
+        v = self._vertices(nodes, period)
         p0, p1, p2 = v[:, _OPP[:, 0]], v[:, _OPP[:, 1]], v[:, _OPP[:, 2]]
         n = 0.5 * np.cross(p1 - p0, p2 - p0)  # (E, 4, 3), oriented away from the vertex
         f = np.einsum("eij,eaj->eai", stress, n) / 3.0
         out = np.zeros_like(nodes)
         for k in range(3):
-            out[:, k] = np.bincount(self.mesh.tets.ravel(), weights=f[:, :, k].ravel(), minlength=len(nodes))
-        return out
+            out[:, k] = np.bincount(self._tets.ravel(), weights=f[:, :, k].ravel(), minlength=len(nodes))
+        return self.comm.sum(out)
 
     def evaluate(self, state: DEMState, active=None) -> None:
         d = self.deformation(state.nodes, state.period)
@@ -146,14 +167,19 @@ class DEM:
         return 0.5 * float(np.sum(self.mass[:, None] * state.velocities**2))
 
     def strain_energy(self, state: DEMState) -> float:
-        return float(np.sum(self.law.energy_density(state.extra["deformation"]) * self.volume0))
+        local = np.sum(self.law.energy_density(state.extra["deformation"]) * self.volume0)
+        return float(self.comm.sum(np.array([local]))[0])
 
     def volume(self, state: DEMState) -> float:
         return float(np.sum(self.mesh.volumes(state.nodes, state.period)))
 
     def mean_stress(self, state: DEMState) -> np.ndarray:
-        vol = self.mesh.volumes(state.nodes, state.period)
-        return np.einsum("e,eij->ij", vol, state.stress) / vol.sum()
+        """Volume-averaged stress over all elements (a sum over the ranks)."""
+        v = self._vertices(state.nodes, state.period)
+        e = v[:, 1:] - v[:, :1]
+        vol = np.linalg.det(np.transpose(e, (0, 2, 1))) / 6.0
+        parts = self.comm.sum(np.concatenate([np.einsum("e,eij->ij", vol, state.stress).ravel(), [vol.sum()]]))
+        return parts[:9].reshape(3, 3) / parts[9]
 
     def verlet_step(self, state: DEMState, fixed=None, prescribed=None, damping: float = 0.0,
                     period_rate=None, active=None) -> None:
@@ -185,8 +211,10 @@ class DEM:
 
     def _check(self, state: DEMState) -> None:
         """Stop with a diagnostic naming the element or node and the step, never silent NaNs."""
-        if not np.all(np.isfinite(state.stress)):
-            e = int(np.flatnonzero(~np.all(np.isfinite(state.stress), axis=(1, 2)))[0])
+        bad = np.flatnonzero(~np.all(np.isfinite(state.stress), axis=(1, 2)))
+        first_bad = self.comm.min(int(bad[0]) + self.first_element if bad.size else self.mesh.n_elements)
+        if first_bad < self.mesh.n_elements:  # every rank raises, naming the same (global) element
+            e = first_bad
             raise DivergenceError(f"step {state.step}: element {e} has a non-finite stress "
                                   f"(time step {self.dt:.3g} s, CFL estimate {self.dt_cfl:.3g} s)")
         if not np.all(np.isfinite(state.velocities)):

@@ -44,14 +44,15 @@ def wave_speeds(b_gpa, g_gpa, e_gpa, density) -> dict:
             "rod": float(np.sqrt(e_gpa * 1e9 / density)), "shear": float(np.sqrt(g_gpa * 1e9 / density))}
 
 
-def write_vtu(path, mesh, state) -> None:
+def write_vtu(path, mesh, state, stress=None) -> None:
     """A VTU snapshot (meshio) for ParaView: node displacement and velocity, element stress (GPa)."""
     import meshio
 
+    stress = state.stress if stress is None else stress
     path.parent.mkdir(parents=True, exist_ok=True)
     m = meshio.Mesh(state.nodes, [("tetra", mesh.tets)],
                     point_data={"displacement_m": state.nodes - mesh.nodes, "velocity_m_s": state.velocities},
-                    cell_data={"stress_GPa": [state.stress.reshape(-1, 9) / 1e9]})
+                    cell_data={"stress_GPa": [stress.reshape(-1, 9) / 1e9]})
     tmp = path.with_name(f".{path.name}.tmp.vtu")
     meshio.write(tmp, m)
     tmp.replace(path)
@@ -71,12 +72,12 @@ def _restore(state, law, saved) -> None:
 
 
 def run_tension(law, cells, size_nm, strain_max=1e-3, increments=5, deform_steps=2, stabilize_steps=30,
-                damping=0.05, dt_safety=0.5, progress=None, checkpoint=None) -> dict:
+                damping=0.05, dt_safety=0.5, progress=None, checkpoint=None, comm=None) -> dict:
     """Periodic along x, stretched quasi-statically (deform a few steps at constant speed, then
     stabilize with damping), lateral faces free. E and ν from linear fits of ⟨σ_xx⟩ and V/V0 − 1
     against the applied strain."""
     mesh = box_mesh(cells, np.asarray(size_nm) * NM, periodic=(True, False, False))
-    dem = DEM(mesh, law, dt_safety=dt_safety)
+    dem = DEM(mesh, law, dt_safety=dt_safety, comm=comm)
     state = dem.initial_state()
     lx0 = mesh.period[0]
     v0 = dem.volume(state)
@@ -112,8 +113,9 @@ def run_tension(law, cells, size_nm, strain_max=1e-3, increments=5, deform_steps
             nu_pred = float(np.clip(0.5 * (1.0 - vol[-1] / strain[-1]), 0.0, 0.5))
             if progress:
                 progress(inc + 1, increments)
-            log.info("tension increment %d/%d: strain %.2e, <sxx> %.4f GPa, dV/V %.3e", inc + 1, increments,
-                     strain[-1], sxx[-1] / 1e9, vol[-1])
+            if dem.comm.is_root:
+                log.info("tension increment %d/%d: strain %.2e, <sxx> %.4f GPa, dV/V %.3e", inc + 1, increments,
+                         strain[-1], sxx[-1] / 1e9, vol[-1])
         if checkpoint is not None and checkpoint.due(g + 1):
             checkpoint.save({"g": g + 1, "nu_pred": nu_pred, "strain": strain, "sxx": sxx, "syy": syy, "vol": vol,
                              **_snapshot(state, law)})
@@ -131,7 +133,7 @@ def run_tension(law, cells, size_nm, strain_max=1e-3, increments=5, deform_steps
 
 def run_wave(law, kind, cells, size_nm, velocity_m_s=1.0, travel_fraction=0.75, dt_safety=0.5, n_probes=12,
              n_frames=2, progress=None, expected_speed_m_s=None, ramp_elements=12.0, checkpoint=None,
-             vtu_dir=None) -> dict:
+             vtu_dir=None, comm=None) -> dict:
     """Plate, rod or shear wave from a velocity v0 imposed on the x = 0 face, ramped up smoothly
     (v0·(1 − cos πt/τ)/2 over τ = ramp_elements·h/c, so the front carries no wavelengths the
     mesh cannot resolve, and for the rod none short against its width); the front speed from a
@@ -139,7 +141,7 @@ def run_wave(law, kind, cells, size_nm, velocity_m_s=1.0, travel_fraction=0.75, 
     periodic = {"plate": (False, True, True), "rod": (False, False, False), "shear": (False, True, True)}[kind]
     component = 1 if kind == "shear" else 0
     mesh = box_mesh(cells, np.asarray(size_nm) * NM, periodic=periodic)
-    dem = DEM(mesh, law, dt_safety=dt_safety)
+    dem = DEM(mesh, law, dt_safety=dt_safety, comm=comm)
     state = dem.initial_state()
     length = size_nm[0] * NM
     x = mesh.nodes[:, 0]
@@ -176,10 +178,12 @@ def run_wave(law, kind, cells, size_nm, velocity_m_s=1.0, travel_fraction=0.75, 
                            "velocity_m_s": state.velocities[:, component].tolist()})
         if progress and k % 20 == 0:
             progress(k, n_steps)
-        if k % 50 == 0:
+        if k % 50 == 0 and dem.comm.is_root:
             log.info("%s wave: macro step %d/%d, t = %.4g ns", kind, k, n_steps, state.time_s * 1e9)
         if vtu_dir is not None and k in frame_steps:
-            write_vtu(Path(vtu_dir) / f"{kind}_{k:06d}.vtu", mesh, state)
+            stress = dem.comm.gather_rows(state.stress)  # collective: the stresses of all elements
+            if dem.comm.is_root:
+                write_vtu(Path(vtu_dir) / f"{kind}_{k:06d}.vtu", mesh, state, stress)
         if checkpoint is not None and checkpoint.due(k):
             checkpoint.save({"k": k + 1, "series": series, "frames": frames, **_snapshot(state, law)})
     times = np.arange(n_steps + 1) * dem.dt

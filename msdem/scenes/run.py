@@ -36,16 +36,27 @@ def dem_settings(config: dict) -> dict:
     return dem
 
 
-def build_sample_law(params, n_elements: int, dem: dict, seed: int, cubic_gpa):
+def build_sample_law(params, n_elements: int, dem: dict, seed: int, cubic_gpa, comm=None):
+    """The elements' samples (this rank's block of them when distributed: the orientations are drawn
+    for all elements from one stream, so a distributed run has the serial run's samples)."""
     from msdem.crystal import random_rotation
     from msdem.dem.coupling import SampleLaw
+    from msdem.dem.parallel import SerialComm, block_range
 
+    comm = comm or SerialComm()
     rng = np.random.default_rng(seed)
     rotations = np.array([random_rotation(rng) for _ in range(n_elements)])
+    lo, hi = block_range(n_elements, comm.size, comm.rank)
+    rotations = rotations[lo:hi]
     s = dem["sample"]
     kwargs = dict(n_cells=int(s["cells"]), fmax_eV_A=float(s["fmax_eV_A"]), skin_A=float(s["skin_A"]))
     if dem.get("backend", "cpu") == "cuda":
         from msdem.sample.cuda import CudaSampleBatch
+
+        if comm.size > 1:  # one rank per GPU: the node-local rank picks its device
+            from numba import cuda
+
+            cuda.select_device(comm.local_rank % len(cuda.gpus))
 
         batch = CudaSampleBatch(params, rotations, **kwargs)
     else:
@@ -57,11 +68,16 @@ def build_sample_law(params, n_elements: int, dem: dict, seed: int, cubic_gpa):
 
 
 def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None = None,
-              checkpoint_every: int = 0, resume: bool = False, vtu: bool = False) -> dict:
+              checkpoint_every: int = 0, resume: bool = False, vtu: bool = False, comm=None) -> dict:
+    """Run one scene; with `comm` (msdem.dem.parallel) the elements are split over the ranks and
+    only rank 0 writes the outputs."""
+    from msdem.dem.parallel import SerialComm
+
     from msdem.properties import diamond_properties
     from msdem.scenes.core import hill_average, run_tension, run_wave, wave_speeds
     from msdem.tersoff.params import TersoffParams
 
+    comm = comm or SerialComm()
     dem = dem_settings(config)
     if scene not in (dem.get("scenes") or {}):
         raise InputError(f"dem.scenes: unknown scene {scene!r}; configured: {sorted(dem.get('scenes') or {})}")
@@ -75,7 +91,7 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     if seed is None:  # every scene its own orientations (the paper randomizes each experiment independently)
         seed = int(sc.get("seed", dem["seed"] + list(dem["scenes"]).index(scene)))
     t0 = time.perf_counter()
-    law = build_sample_law(params, n_elements, dem, seed, cubic)
+    law = build_sample_law(params, n_elements, dem, seed, cubic, comm)
     setup_s = time.perf_counter() - t0
     hill = bounds["hill"]
     theory = wave_speeds(hill["B_GPa"], hill["G_GPa"], hill["E_GPa"], law.density_kg_m3)
@@ -83,9 +99,10 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     from msdem.dem.checkpoint import Checkpointer, fingerprint
 
     outdir = Path(outdir)
-    key = fingerprint(sc, dem["sample"], dem["coupling"], dem["dt_safety"], seed, Path(potential).read_text())
-    ckpt = Checkpointer(outdir / "checkpoint.pkl", checkpoint_every, key, resume) if checkpoint_every or resume else None
-    common = {"dt_safety": dem["dt_safety"], "checkpoint": ckpt}
+    key = fingerprint(sc, dem["sample"], dem["coupling"], dem["dt_safety"], seed, Path(potential).read_text(), comm.size)
+    ckpt = (Checkpointer(outdir / "checkpoint.pkl", checkpoint_every, key, resume, comm)
+            if checkpoint_every or resume else None)
+    common = {"dt_safety": dem["dt_safety"], "checkpoint": ckpt, "comm": comm}
     if kind == "tension":
         res = run_tension(law, cells, sc["size_nm"], strain_max=sc.get("strain_max", 1e-3),
                           increments=sc.get("increments", 5), deform_steps=sc.get("deform_steps", 2),
@@ -94,25 +111,27 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
         res = run_wave(law, kind, cells, sc["size_nm"], velocity_m_s=sc.get("velocity_m_s", 1.0),
                        travel_fraction=sc.get("travel_fraction", 0.75), ramp_elements=sc.get("ramp_elements", 12.0),
                        expected_speed_m_s=theory[kind], vtu_dir=(outdir / "vtu") if vtu else None, **common)
-    outdir.mkdir(parents=True, exist_ok=True)
+    counts = comm.sum(np.array([law.relaxations, law.unconverged.sum(), (law.unconverged > 0).sum(),
+                                law.batch.total_steps * law.batch.n_atoms], dtype=float)).astype(int)
     summary = {
         "scene": scene, "kind": kind, "elements": res["elements"], "seed": seed, "potential": str(potential),
         "coupling": dem["coupling"], "sample": dem["sample"], "backend": dem.get("backend", "cpu"),
         "density_kg_m3": law.density_kg_m3, "bounds": bounds, "theory_m_s": theory,
-        "relaxations": law.relaxations, "unconverged_relaxations": int(law.unconverged.sum()),
-        "unconverged_elements": int((law.unconverged > 0).sum()),
-        "atom_steps": int(law.batch.total_steps * law.batch.n_atoms),
+        "relaxations": int(counts[0]), "unconverged_relaxations": int(counts[1]),
+        "unconverged_elements": int(counts[2]), "atom_steps": int(counts[3]), "mpi_ranks": comm.size,
         "dt_s": res["dt_s"], "dt_cfl_s": res["dt_cfl_s"], "macro_steps": res["macro_steps"],
         "wall_s": time.perf_counter() - t0, "setup_s": setup_s,
     }
     if kind == "tension":
         summary.update({"E_GPa": res["E_GPa"], "nu": res["nu"]})
-        _write_tension_nc(outdir / f"{scene}.nc", res)
     else:
         summary.update({"measured_m_s": res["measured_m_s"], "probe_x_m": res["probe_x_m"],
                         "arrival_s": res["arrival_s"]})
-        _write_wave_nc(outdir / f"{scene}.nc", res)
-    atomic_write_json(outdir / "summary.json", summary)
+    if comm.is_root:  # the others computed the same vertex history; only their samples differ
+        outdir.mkdir(parents=True, exist_ok=True)
+        (_write_tension_nc if kind == "tension" else _write_wave_nc)(outdir / f"{scene}.nc", res)
+        atomic_write_json(outdir / "summary.json", summary)
+    comm.barrier()  # no rank removes its checkpoint before the outputs exist
     if ckpt is not None:
         ckpt.clear()
     return summary
@@ -159,7 +178,8 @@ def _write_wave_nc(path, res):
 
 
 def register(sub) -> None:
-    p = sub.add_parser("dem-scene", help="run one coupled DEM scene (tension, plate, rod, shear)")
+    p = sub.add_parser("dem-scene", aliases=["dem"], help="run one coupled DEM scene (tension, plate, rod, shear); "
+                       "under mpiexec/srun the elements are split over the ranks")
     p.add_argument("--config", required=True)
     p.add_argument("--scene", required=True)
     p.add_argument("--potential", required=True, help=".tersoff file of the atomic samples")
@@ -169,14 +189,23 @@ def register(sub) -> None:
     p.add_argument("--checkpoint-every", type=int, default=0, help="write outdir/checkpoint.pkl every N macro steps")
     p.add_argument("--resume", action="store_true", help="continue from outdir/checkpoint.pkl if it matches this run")
     p.add_argument("--vtu", action="store_true", help="waves: also write VTU snapshots (outdir/vtu/) for ParaView")
+    p.add_argument("--mpi", choices=("auto", "on", "off"), default="auto",
+                   help="distribute the elements over MPI ranks: auto = when started by mpiexec/srun with >1 rank")
     p.set_defaults(func=_cmd)
 
 
 def _cmd(args) -> int:
     from msdem.config import load_config
+    from msdem.dem.parallel import get_comm
 
-    res = run_scene(load_config(args.config), args.scene, args.potential, args.outdir, args.seed,
-                    args.checkpoint_every, args.resume, args.vtu)
-    key = "E_GPa" if res["kind"] == "tension" else "measured_m_s"
-    print(f"{args.scene}: {key} = {res[key]:.4g} ({res['elements']} elements, {res['wall_s']:.1f} s)")
+    config = load_config(args.config)
+    comm = get_comm(args.mpi)
+    if not comm.is_root:
+        logging.getLogger("msdem").setLevel(logging.WARNING)
+    res = run_scene(config, args.scene, args.potential, args.outdir, args.seed,
+                    args.checkpoint_every, args.resume, args.vtu, comm)
+    if comm.is_root:
+        key = "E_GPa" if res["kind"] == "tension" else "measured_m_s"
+        ranks = f", {comm.size} MPI ranks" if comm.size > 1 else ""
+        print(f"{args.scene}: {key} = {res[key]:.4g} ({res['elements']} elements{ranks}, {res['wall_s']:.1f} s)")
     return 0

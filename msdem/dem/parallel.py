@@ -1,0 +1,130 @@
+"""Elements distributed over MPI ranks: each rank owns a contiguous block of elements and their
+atomic samples; every rank holds all vertices and runs the same vertex Verlet.
+
+Per macro step a rank computes D_e, the sample stresses and the face forces (eq. 5–11) of its own
+elements only, then the partial vertex forces are summed over the ranks (one Allreduce of 3N
+doubles). Small global quantities (mean stress, strain energy, the divergence check) are sums or
+minima over the ranks. With one rank (or no MPI launcher) the same code runs on `SerialComm` and
+the arithmetic is exactly the serial one.
+
+MPI is used only when the process was started by an MPI launcher (mpiexec/mpirun/srun: the PMI,
+PMIx, Open MPI or Slurm task variables are set), so a plain `msdem dem ...` never initializes MPI.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+#: environment variables set by MPI launchers (MPICH hydra, PMIx, Open MPI, Slurm srun)
+_LAUNCHER_SIZE_VARS = ("PMI_SIZE", "PMIX_SIZE", "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS")
+
+
+class SerialComm:
+    """The one-rank communicator: every reduction returns its input."""
+
+    rank = 0
+    size = 1
+    local_rank = 0
+
+    def __init__(self):
+        self.reduced_bytes = 0  # bytes entering reductions on this rank (0 here: nothing is sent)
+        self.reductions = 0
+
+    @property
+    def is_root(self) -> bool:
+        return self.rank == 0
+
+    def sum(self, array):
+        return array
+
+    def min(self, value):
+        return value
+
+    def gather_rows(self, array):
+        """The rows of every rank, concatenated in rank order (on every rank)."""
+        return array
+
+    def agree(self, value) -> bool:
+        """True when every rank passes the same value (used before a collective decision)."""
+        return True
+
+    def barrier(self) -> None:
+        pass
+
+
+class MPIComm(SerialComm):
+    """mpi4py's COMM_WORLD behind the same small interface; counts what the reductions move."""
+
+    def __init__(self, comm=None):
+        super().__init__()
+        if comm is None:
+            from mpi4py import MPI
+
+            comm = MPI.COMM_WORLD
+        self.comm = comm
+        self.rank = comm.Get_rank()
+        self.size = comm.Get_size()
+        self.local_rank = int(os.environ.get("MPI_LOCALRANKID", os.environ.get("OMPI_COMM_WORLD_LOCAL_RANK",
+                                                                               os.environ.get("SLURM_LOCALID",
+                                                                                              self.rank))))
+
+    def sum(self, array):
+        from mpi4py import MPI
+
+        a = np.ascontiguousarray(array, dtype=float)
+        out = np.empty_like(a)
+        self.comm.Allreduce(a, out, op=MPI.SUM)
+        self.reduced_bytes += a.nbytes
+        self.reductions += 1
+        return out
+
+    def min(self, value):
+        from mpi4py import MPI
+
+        self.reductions += 1
+        return self.comm.allreduce(value, op=MPI.MIN)
+
+    def gather_rows(self, array):
+        parts = self.comm.allgather(np.asarray(array))
+        return np.concatenate(parts)
+
+    def agree(self, value) -> bool:
+        values = self.comm.allgather(value)
+        return all(v == values[0] for v in values)
+
+    def barrier(self) -> None:
+        self.comm.Barrier()
+
+
+def launched_by_mpi() -> bool:
+    """True when an MPI launcher started this process with more than one rank."""
+    for var in _LAUNCHER_SIZE_VARS:
+        try:
+            if int(os.environ.get(var, "1")) > 1:
+                return True
+        except ValueError:
+            continue
+    return False
+
+
+def get_comm(mode: str = "auto") -> SerialComm:
+    """'auto': MPI when launched by mpiexec/srun with several ranks; 'on': always MPI; 'off': serial."""
+    if mode not in ("auto", "on", "off"):
+        raise ValueError(f"mpi mode {mode!r}: expected 'auto', 'on' or 'off'")
+    if mode == "off" or (mode == "auto" and not launched_by_mpi()):
+        return SerialComm()
+    try:
+        comm = MPIComm()
+    except ImportError as exc:
+        raise RuntimeError("started under an MPI launcher but mpi4py is not importable "
+                           f"({exc}); install msdem's dependencies or pass --mpi off") from exc
+    return comm if comm.size > 1 or mode == "on" else SerialComm()
+
+
+def block_range(n_items: int, size: int, rank: int) -> tuple[int, int]:
+    """[lo, hi) of rank's contiguous block: sizes differ by at most one (the first ranks larger)."""
+    base, extra = divmod(n_items, size)
+    lo = rank * base + min(rank, extra)
+    return lo, lo + base + (1 if rank < extra else 0)

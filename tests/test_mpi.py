@@ -1,0 +1,128 @@
+"""Elements distributed over MPI ranks give the serial run (to round-off); the partition and the
+launcher detection; per-rank checkpoints resume only together."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from msdem.dem.parallel import SerialComm, block_range, get_comm, launched_by_mpi
+
+ROOT = Path(__file__).resolve().parents[1]
+POTENTIAL = ROOT / "config" / "potentials" / "paper_table2.tersoff"
+MPIEXEC = shutil.which("mpiexec", path=str(Path(sys.prefix) / "bin")) or shutil.which("mpiexec")
+
+CONFIG = {
+    "dem": {
+        "seed": 3, "dt_safety": 0.5,
+        "sample": {"cells": 1, "fmax_eV_A": 1e-6, "skin_A": 0.5},
+        "coupling": {"mode": "full", "tol": 1e-4},
+        "scenes": {
+            "plate_small": {"kind": "plate", "cells": [8, 1, 1], "size_nm": [80, 10, 10], "ramp_elements": 4},
+            "tension_small": {"kind": "tension", "cells": [2, 1, 1], "size_nm": [20, 10, 10], "increments": 2},
+        },
+    }
+}
+
+
+@pytest.mark.parametrize("n", [0, 1, 5, 12, 13])
+@pytest.mark.parametrize("size", [1, 2, 3, 7])
+def test_block_range_covers_every_element_once(n, size):
+    blocks = [block_range(n, size, r) for r in range(size)]
+    assert blocks[0][0] == 0 and blocks[-1][1] == n
+    assert all(a[1] == b[0] for a, b in zip(blocks, blocks[1:]))
+    lengths = [hi - lo for lo, hi in blocks]
+    assert max(lengths) - min(lengths) <= 1
+
+
+def test_plain_run_does_not_start_mpi(monkeypatch):
+    for var in ("PMI_SIZE", "PMIX_SIZE", "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS"):
+        monkeypatch.delenv(var, raising=False)
+    assert not launched_by_mpi()
+    assert isinstance(get_comm("auto"), SerialComm) and get_comm("off").size == 1
+    monkeypatch.setenv("PMI_SIZE", "4")
+    assert launched_by_mpi()
+    with pytest.raises(ValueError, match="mpi mode"):
+        get_comm("sometimes")
+
+
+def test_law_must_match_the_owned_elements():
+    from msdem.dem.mesh import box_mesh
+    from msdem.dem.model import DEM
+
+    class TwoRanks(SerialComm):
+        size, rank = 2, 1
+
+    class Law:  # a law with samples for all 12 elements, handed to a rank owning 6
+        n, density_kg_m3 = 12, 2330.0
+
+        def max_wave_speed(self):
+            return 9000.0
+
+    with pytest.raises(ValueError, match="rank 1: the material law has 12 samples for 6 own elements"):
+        DEM(box_mesh((2, 1, 1), (1e-8,) * 3), Law(), comm=TwoRanks())
+
+
+def test_rank_checkpoints_resume_only_together(tmp_path):
+    from msdem.dem.checkpoint import Checkpointer
+
+    class Fake(SerialComm):  # rank 0 of 2; the other rank reports `other`
+        size, rank = 2, 0
+
+        def __init__(self, other):
+            super().__init__()
+            self.other = other
+
+        def agree(self, value):
+            return value == self.other
+
+    ck = Checkpointer(tmp_path / "checkpoint.pkl", 10, "key", comm=Fake(other=20))
+    assert ck.path.name == "checkpoint.rank0of2.pkl"
+    ck.save({"step": 20, "x": 1})
+    assert ck.load() == {"step": 20, "x": 1}
+    ck.comm.other = 30  # the other rank was killed between the two saves
+    assert ck.load() is None
+    ck.comm.other = None  # the other rank has no checkpoint
+    assert ck.load() is None
+
+
+@pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (the mpich wheel provides one)")
+@pytest.mark.parametrize("scene", ["plate_small", "tension_small"])
+def test_two_ranks_match_the_serial_run(tmp_path, scene):
+    from msdem.scenes.run import run_scene
+
+    pytest.importorskip("mpi4py")
+    config = {**yaml.safe_load((ROOT / "config" / "ci.yaml").read_text()), **CONFIG}
+    config_path = tmp_path / "config.yaml"
+    config_path.write_text(yaml.safe_dump(config))
+    serial = run_scene(config, scene, str(POTENTIAL), tmp_path / "serial")
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
+    cmd = [MPIEXEC, "-n", "2", sys.executable, "-m", "msdem.cli", "dem", "--config", str(config_path), "--scene", scene,
+           "--potential", str(POTENTIAL), "--outdir", str(tmp_path / "mpi"), "--threads", "1"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "2 MPI ranks" in proc.stdout
+    dist = json.loads((tmp_path / "mpi" / "summary.json").read_text())
+    assert dist["mpi_ranks"] == 2 and serial["mpi_ranks"] == 1
+    # the same relaxations, step for step: the samples followed the same paths
+    for key in ("relaxations", "atom_steps", "macro_steps", "elements", "unconverged_relaxations"):
+        assert dist[key] == serial[key], key
+    import xarray as xr
+
+    a = xr.load_dataset(tmp_path / "serial" / f"{scene}.nc")
+    b = xr.load_dataset(tmp_path / "mpi" / f"{scene}.nc")
+    for name in a.data_vars:
+        x, y = a[name].values, b[name].values
+        scale = np.max(np.abs(x)) or 1.0
+        assert np.max(np.abs(x - y)) <= 1e-10 * scale, name
+    key = "E_GPa" if scene.startswith("tension") else "measured_m_s"
+    assert dist[key] == pytest.approx(serial[key], rel=1e-10)
+    assert not list((tmp_path / "mpi").glob("checkpoint*"))
