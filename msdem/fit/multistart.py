@@ -84,7 +84,22 @@ def multistart(spec: dict, n_starts: int, seed: int, keep: int = 10, distinct_to
     the others by loss.
     """
     loss = loss or LossFunction(**spec)
-    starts = list(enumerate(random_starts(loss, n_starts, seed, start_bounds)))
+    results, wall = run_start_block(spec, n_starts, seed, range(n_starts), max_iter, polish_below, start_bounds,
+                                    workers, loss)
+    kept = select_candidates(results, loss, keep, distinct_tol, exact_below)
+    total_nfev = sum(r["nfev"] for r in results)
+    log.info("%d starts on %d worker(s): best loss %.3e, %d loss+gradient evaluations, %.1f s", n_starts, workers,
+             min(c["loss"] for c in kept) if kept else np.nan, total_nfev, wall)
+    return {"results": results, "kept": kept, "wall_s": wall, "evaluations": total_nfev}
+
+
+def run_start_block(spec: dict, n_starts: int, seed: int, indices, max_iter: int = 200, polish_below: float = 1e-8,
+                    start_bounds=None, workers: int = 1, loss: LossFunction | None = None) -> tuple[list[dict], float]:
+    """L-BFGS-B from the starts numbered `indices` of the seeded list of `n_starts` (a cluster job
+    runs one block; the union of the blocks is the whole multistart, start for start)."""
+    loss = loss or LossFunction(**spec)
+    every = random_starts(loss, n_starts, seed, start_bounds)
+    starts = [(int(k), every[k]) for k in indices]
     t0 = time.perf_counter()
     if workers > 1:
         import multiprocessing as mp
@@ -99,7 +114,12 @@ def multistart(spec: dict, n_starts: int, seed: int, keep: int = 10, distinct_to
         with _single_threaded_blas():
             results = _run_starts(loss, starts, max_iter, polish_below)
     results.sort(key=lambda r: r["start"])
-    wall = time.perf_counter() - t0
+    return results, time.perf_counter() - t0
+
+
+def select_candidates(results: list[dict], loss: LossFunction, keep: int = 10, distinct_tol: float = 0.05,
+                      exact_below: float = 1e-16) -> list[dict]:
+    """The `keep` best distinct results: exact fits first (by start index), then the others by loss."""
     lo, hi = np.array(loss.u_bounds()).T
     width = hi - lo
     kept: list[dict] = []
@@ -113,7 +133,4 @@ def multistart(spec: dict, n_starts: int, seed: int, keep: int = 10, distinct_to
             kept.append(r)
         if len(kept) >= keep:
             break
-    total_nfev = sum(r["nfev"] for r in results)
-    log.info("%d starts on %d worker(s): best loss %.3e, %d loss+gradient evaluations, %.1f s", n_starts, workers,
-             min(c["loss"] for c in kept) if kept else np.nan, total_nfev, wall)
-    return {"results": results, "kept": kept, "wall_s": wall, "evaluations": total_nfev}
+    return kept

@@ -53,9 +53,62 @@ def loss_spec(targets_values: dict, fit: dict) -> dict:
             "bounds": bounds}
 
 
-def run_fit(targets: dict, config: dict, outdir, progress: bool = True) -> dict:
+def _block_key(spec: dict, fit: dict) -> str:
+    """What a block of starts depends on: a block from another fit set-up is refused."""
+    from msdem.dem.checkpoint import fingerprint
+
+    return fingerprint(spec, fit["starts"], fit["seed"], fit["max_iter"])
+
+
+def run_fit_starts(targets: dict, config: dict, chunk: int, chunks: int, output) -> dict:
+    """One block of the multistart (a cluster job): starts block_range(starts, chunks, chunk)."""
+    from msdem.dem.parallel import block_range
+    from msdem.fit.multistart import run_start_block
+
+    fit = fit_settings(config)
+    if not (isinstance(chunks, int) and chunks >= 1 and 0 <= chunk < chunks):
+        raise InputError(f"--chunk {chunk} --chunks {chunks}: expected 0 <= chunk < chunks")
+    spec = loss_spec(targets["values"], fit)
+    lo, hi = block_range(fit["starts"], chunks, chunk)
+    results, wall = run_start_block(spec, fit["starts"], fit["seed"], range(lo, hi), fit["max_iter"],
+                                    workers=fit["workers"])
+    block = {"key": _block_key(spec, fit), "starts": [lo, hi], "of": fit["starts"], "wall_s": wall,
+             "results": [{**r, "u": np.asarray(r["u"]).tolist()} for r in results]}
+    atomic_write_json(output, block)
+    log.info("starts %d..%d of %d: %.1f s", lo, hi - 1, fit["starts"], wall)
+    return block
+
+
+def load_start_blocks(paths, spec: dict, fit: dict) -> dict:
+    """Merge the blocks of `msdem fit-starts`: every start exactly once, all from this set-up."""
+    import json
+
+    key, results, wall = _block_key(spec, fit), [], 0.0
+    for path in paths:
+        try:
+            block = json.loads(Path(path).read_text())
+        except (OSError, ValueError) as exc:
+            raise InputError(f"{path}: not a readable block of fit starts ({exc})") from exc
+        if block.get("key") != key:
+            raise InputError(f"{path}: this block of starts was computed for another fit set-up "
+                             "(targets, fit settings, starts or seed differ): rerun it")
+        results += [{**r, "u": np.asarray(r["u"], float)} for r in block["results"]]
+        wall += float(block["wall_s"])
+    seen = sorted(r["start"] for r in results)
+    if seen != list(range(fit["starts"])):
+        missing = sorted(set(range(fit["starts"])) - set(seen))
+        what = f"start {missing[0]} is missing" if missing else "some starts appear twice"
+        raise InputError(f"{paths[0] if paths else '--starts-from'}: the blocks do not cover the {fit['starts']} "
+                         f"starts once each ({what})")
+    results.sort(key=lambda r: r["start"])
+    return {"results": results, "wall_s": wall, "evaluations": sum(r["nfev"] for r in results)}
+
+
+def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_from=None) -> dict:
+    """The fit: the multistart here, or (starts_from: block files of `msdem fit-starts`) merged
+    from cluster jobs; the candidates are chosen the same way from the same per-start results."""
     from msdem.fit.compare import compare_optimizers
-    from msdem.fit.multistart import multistart, random_starts
+    from msdem.fit.multistart import multistart, random_starts, select_candidates
 
     outdir = Path(outdir)
     fit = fit_settings(config)
@@ -66,8 +119,12 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True) -> dict:
     u_paper = loss.u_of_params(PAPER_TABLE2)
     paper = loss.report(u_paper)
     log.info("paper Table 2 set: loss %.3e, RMS relative error %.2f %%", paper["loss"], 100 * paper["rms_rel_error"])
-    ms = multistart(spec, fit["starts"], fit["seed"], keep=fit["keep"], distinct_tol=fit["distinct_tol"],
-                    max_iter=fit["max_iter"], workers=fit["workers"], loss=loss, exact_below=fit["exact_below"])
+    if starts_from:
+        ms = load_start_blocks(starts_from, spec, fit)
+        ms["kept"] = select_candidates(ms["results"], loss, fit["keep"], fit["distinct_tol"], fit["exact_below"])
+    else:
+        ms = multistart(spec, fit["starts"], fit["seed"], keep=fit["keep"], distinct_tol=fit["distinct_tol"],
+                        max_iter=fit["max_iter"], workers=fit["workers"], loss=loss, exact_below=fit["exact_below"])
     kept = ms["kept"]
     if not kept:
         raise RuntimeError("no start produced a finite loss")
@@ -127,6 +184,7 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True) -> dict:
         "candidates": [{"name": f"cand{i:02d}", "loss": c["loss"], "rms_rel_error": r["rms_rel_error"], "potential": f}
                        for i, (c, r, f) in enumerate(zip(kept, reports, cand_files))],
         "multistart": {"starts": fit["starts"], "seed": fit["seed"], "workers": fit["workers"], "wall_s": ms["wall_s"],
+                       "blocks": len(starts_from) if starts_from else 1,
                        "evaluations": ms["evaluations"], "evaluations_per_s": ms["evaluations"] / ms["wall_s"]},
         "compare": {"wall_s": compare_wall, "final": {k: float(v[-1]) for k, v in curves.items()},
                     "evaluations": {k: len(v) for k, v in curves.items()}},

@@ -103,6 +103,10 @@ properties:
     type: integer
     minimum: 1
     description: threads per heavy job (passed on to numba)
+  fit_chunks:
+    type: integer
+    minimum: 1
+    description: "blocks the fit's starts are split into, each its own job (rule fit_starts; >1 on a cluster); the fit's result does not change"
   fit:
     type: object
     additionalProperties: false

@@ -1,6 +1,13 @@
 SCENES = list((config.get("dem") or {}).get("scenes", {}))
 
 
+def mpi_launcher(wildcards, resources):
+    """'srun -n 4' when a profile gives the rule resources mpi and tasks > 1 (cluster MPI runs);
+    nothing otherwise: the scene then runs as one process."""
+    mpi, tasks = resources.get("mpi"), int(resources.get("tasks", 1) or 1)
+    return f"{mpi} -n {tasks}" if mpi and tasks > 1 else ""
+
+
 rule properties_best:
     input:
         "results/fit/best.tersoff",
@@ -28,6 +35,8 @@ rule dem_scene:
     threads: THREADS
     wildcard_constraints:
         scene="|".join(SCENES) if SCENES else "none",
+    params:
+        launcher=mpi_launcher,
     shell:
-        "msdem dem-scene --config {input.config} --scene {wildcards.scene} --potential {input.potential} "
+        "{params.launcher} msdem dem-scene --config {input.config} --scene {wildcards.scene} --potential {input.potential} "
         "--outdir results/dem/{wildcards.scene} --threads {threads} --checkpoint-every 20 --resume > {log} 2>&1"

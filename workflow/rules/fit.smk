@@ -1,8 +1,31 @@
+FIT_CHUNKS = int(config.get("fit_chunks", 1))  # e.g. --config fit_chunks=16 (the Slurm profile sets it)
+
+
+rule fit_starts:
+    """One block of the random starts (fit_chunks > 1: the starts become separate, e.g. cluster, jobs)."""
+    input:
+        targets="results/targets/targets.json",
+        config=CONFIG_FILE,
+    output:
+        "results/fit/starts/block{chunk}.json",
+    log:
+        "results/logs/fit_starts/block{chunk}.log",
+    benchmark:
+        "results/benchmarks/rules/fit_starts_{chunk}.tsv"
+    wildcard_constraints:
+        chunk=r"\d+",
+    threads: 1
+    shell:
+        "msdem fit-starts --targets {input.targets} --config {input.config} --chunk {wildcards.chunk} "
+        f"--chunks {FIT_CHUNKS} --output {{output}} --threads {{threads}} > {{log}} 2>&1"
+
+
 checkpoint fit:
     """Tersoff fit (eq. 13): forward-mode AD + L-BFGS-B from many starts, and the Fig. 2 comparison."""
     input:
         targets="results/targets/targets.json",
         config=CONFIG_FILE,
+        blocks=expand("results/fit/starts/block{chunk}.json", chunk=range(FIT_CHUNKS)) if FIT_CHUNKS > 1 else [],
     output:
         best_by_loss="results/fit/best_by_loss.tersoff",
         fit_json="results/fit/fit.json",
@@ -14,6 +37,9 @@ checkpoint fit:
         "results/logs/fit.log",
     benchmark:
         "results/benchmarks/rules/fit.tsv"
+    params:
+        blocks=lambda wildcards, input: ("--starts-from " + " ".join(input.blocks)) if FIT_CHUNKS > 1 else "",
     threads: THREADS
     shell:
-        "msdem fit --targets {input.targets} --config {input.config} --outdir results/fit --threads {threads} > {log} 2>&1"
+        "msdem fit --targets {input.targets} --config {input.config} --outdir results/fit --threads {threads} "
+        "{params.blocks} > {log} 2>&1"

@@ -1,0 +1,55 @@
+# Slurm with GPUs: as profiles/slurm, but the DEM scenes run their samples with numba CUDA, one
+# MPI rank per GPU (each rank picks device local_rank % GPUs).
+#   snakemake --profile profiles/slurm-gpu all
+executor: slurm
+jobs: 200
+latency-wait: 60
+retries: 1
+rerun-incomplete: true
+printshellcmds: true
+
+config:
+  - fit_chunks=20
+  - "dem={backend: cuda}"  # merged into the dem block: samples on the GPU
+
+default-resources:
+  slurm_partition: "compute"
+  mem_mb: 2000
+  runtime: 20
+
+set-threads:
+  fit_starts: 1
+  fit: 2
+  dem_scene: 4
+
+set-resources:
+  targets:
+    mem_mb: 16000
+    runtime: 120
+  fit_starts:
+    mem_mb: 3000
+    runtime: 20
+  fit:
+    mem_mb: 4000
+    runtime: 30
+  stability_md:
+    mem_mb: 1000
+    runtime: 30
+  stability_phonons:
+    mem_mb: 2000
+    runtime: 20
+  transferability:
+    mem_mb: 2000
+    runtime: 20
+  dem_scene:               # 4 ranks, 4 GPUs: one rank per GPU
+    slurm_partition: "gpu"
+    mpi: "srun"
+    tasks: 4
+    gpu: 4
+    tasks_per_gpu: 1
+    cpus_per_task: 4
+    mem_mb: 64000
+    runtime: 120
+  report:
+    mem_mb: 4000
+    runtime: 20

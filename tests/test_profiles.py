@@ -1,0 +1,54 @@
+"""The Slurm profiles name only rules that exist and resources the Slurm executor knows; a dry run
+through them turns the fit's starts into separate jobs and the DEM scenes into `srun -n 4` jobs."""
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+PROFILES = sorted((ROOT / "profiles").glob("*/config.yaml"))
+RESOURCES = {"mem_mb", "runtime", "gpu", "tasks", "tasks_per_gpu", "mpi", "cpus_per_task", "slurm_partition",
+             "slurm_account", "constraint", "nodes"}
+
+
+def _snakemake(*args):
+    cmd = [sys.executable, "-m", "snakemake", *args]
+    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def rules():
+    proc = _snakemake("--list-rules")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return set(proc.stdout.split())
+
+
+def test_profiles_exist():
+    assert {p.parent.name for p in PROFILES} >= {"slurm", "slurm-gpu"}
+
+
+@pytest.mark.parametrize("profile", PROFILES, ids=lambda p: p.parent.name)
+def test_profile_names_real_rules_and_resources(profile, rules):
+    cfg = yaml.safe_load(profile.read_text())
+    assert cfg["executor"] == "slurm"
+    for block in ("set-resources", "set-threads"):
+        unknown = set(cfg.get(block, {})) - rules
+        assert not unknown, f"{profile}: {block} names rules the workflow lacks: {unknown}"
+    for rule, res in cfg["set-resources"].items():
+        assert set(res) <= RESOURCES, f"{profile}: {rule}: unknown resources {set(res) - RESOURCES}"
+        assert res["mem_mb"] > 0 and res["runtime"] > 0
+    assert "fit_starts" in cfg["set-resources"] and "dem_scene" in cfg["set-resources"]
+
+
+@pytest.mark.skipif(importlib.util.find_spec("snakemake_executor_plugin_slurm") is None,
+                    reason="snakemake-executor-plugin-slurm not installed (pip install -e .[cluster])")
+def test_dry_run_through_the_slurm_profile():
+    proc = _snakemake("--profile", "profiles/slurm", "-n", "-F", "results/dem/plate/summary.json", "--cores", "64")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = proc.stdout + proc.stderr
+    assert "srun -n 4 msdem dem-scene" in out and "--threads 8" in out
+    assert out.count("rule fit_starts:") == 20
