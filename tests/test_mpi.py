@@ -3,6 +3,7 @@ launcher detection; per-rank checkpoints resume only together."""
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import shutil
@@ -99,7 +100,8 @@ def test_rank_checkpoints_resume_only_together(tmp_path):
 def test_two_ranks_match_the_serial_run(tmp_path, scene):
     from msdem.scenes.run import run_scene
 
-    pytest.importorskip("mpi4py")
+    if importlib.util.find_spec("mpi4py") is None:  # not imported here: that would start MPI in pytest
+        pytest.skip("mpi4py not installed")
     config = {**yaml.safe_load((ROOT / "config" / "ci.yaml").read_text()), **CONFIG}
     config_path = tmp_path / "config.yaml"
     config_path.write_text(yaml.safe_dump(config))
