@@ -100,7 +100,7 @@ def worker(args) -> None:
     wall = time.perf_counter() - t0
     comm.barrier()
     local = {"rank": comm.rank, "wall_s": wall, "stress_s": stress_s[0], "comm_s": TimedComm.seconds,
-             "bytes": comm.reduced_bytes, "reductions": comm.reductions, "elements": dem.owned.stop - dem.owned.start,
+             "bytes": comm.reduced_bytes, "reductions": comm.reductions, "elements": len(dem.owned),
              "atom_steps": int(law.batch.total_steps * law.batch.n_atoms)}
     ranks = comm.comm.allgather(local) if args.mpi else [local]
     sweep = allreduce_sweep(comm) if args.mpi and args.sweep else None
@@ -146,6 +146,36 @@ def run_case(p: int, threads: int, cells, steps: int, sweep: bool = False) -> di
 
         res["final_displacements"] = np.load(nodes).tolist()
     return res
+
+
+def wave_balance(cells=(24, 2, 2), ranks=2) -> list[dict]:
+    """A plate wave (`msdem dem`) on one rank and on `ranks` ranks with each partition: the wave
+    front loads the elements it has reached, so a block partition leaves the far ranks idle."""
+    import yaml
+
+    mpiexec = Path(sys.prefix) / "bin" / "mpiexec"
+    config = yaml.safe_load((ROOT / "config" / "ci.yaml").read_text())
+    config["dem"]["scenes"] = {"plate_bench": {"kind": "plate", "cells": list(cells),
+                                               "size_nm": [10.0 * c for c in cells], "ramp_elements": 6}}
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = Path(tmp) / "config.yaml"
+        cfg.write_text(yaml.safe_dump(config))
+        for p, partition in ((1, "cyclic"), (ranks, "block"), (ranks, "cyclic")):
+            out = Path(tmp) / f"{p}_{partition}"
+            cmd = [sys.executable, "-m", "msdem.cli", "dem", "--config", str(cfg), "--scene", "plate_bench",
+                   "--potential", str(POTENTIAL), "--outdir", str(out), "--threads", "1", "--partition", partition]
+            if p > 1:
+                cmd = [str(mpiexec), "-n", str(p), *cmd]
+            subprocess.run(cmd, check=True, capture_output=True, env={**os.environ, "NUMBA_NUM_THREADS": "1"})
+            summ = json.loads((out / "summary.json").read_text())
+            per = summ["atom_steps_per_rank"]
+            rows.append({"ranks": p, "partition": partition, "elements": summ["elements"], "wall_s": summ["wall_s"],
+                         "measured_m_s": summ["measured_m_s"], "atom_steps_per_rank": per,
+                         "imbalance": max(per) / min(per)})
+    for r in rows:
+        r["speedup"] = rows[0]["wall_s"] / r["wall_s"]
+    return rows
 
 
 def summarize(res: dict) -> dict:
@@ -249,6 +279,7 @@ def main() -> None:
             rows["strong"].append({**summarize(run_case(1, 2, args.cells, args.steps)), "note": "1 rank, 2 threads"})
         weak_cells = (args.weak_cells[0] * p, *args.weak_cells[1:])
         rows["weak"].append(summarize(run_case(p, 1, weak_cells, args.steps)))
+    waves = wave_balance(ranks=max(args.ranks)) if max(args.ranks) > 1 else []
     base = rows["strong"][0]
     for r in rows["strong"]:
         r["speedup"] = base["s_per_step"] / r["s_per_step"]
@@ -268,7 +299,7 @@ def main() -> None:
     proj = {"network": projection(t_e, book["element_s"], book["node_s"], *args_net),
             "this_machine": projection(t_e, book["element_s"], book["node_s"], fit["latency_s"], fit["bandwidth_B_s"])
             if fit else None}
-    out = {"strong": rows["strong"], "weak": rows["weak"], "max_rel_deviation_from_1_rank": deviation,
+    out = {"strong": rows["strong"], "weak": rows["weak"], "wave_partition": waves, "max_rel_deviation_from_1_rank": deviation,
            "element_step_s": t_e, "bookkeeping": book, "allreduce_sweep": sweep, "allreduce_fit": fit,
            "projection": proj, "assumed_network": {"latency_us": args.latency_us, "bandwidth_GB_s": args.bandwidth_GB_s},
            "steps": args.steps, "cpu_count": os.cpu_count()}
@@ -283,6 +314,10 @@ def main() -> None:
             print(f"{case:8s} {r['ranks']:5d} {r['threads']:3d} {r['elements']:5d} {r['s_per_step']:8.4f} "
                   f"{r['compute_s_per_step']:8.4f} {r['comm_s_per_step']:8.5f} {r['other_s_per_step']:8.5f} "
                   f"{r['bytes_per_step_per_rank']:9.0f} {sp} {r['efficiency']:5.2f}")
+    for w in waves:
+        print(f"plate wave {w['elements']} el., {w['ranks']} rank(s), {w['partition']:6s}: {w['wall_s']:.2f} s "
+              f"(speed-up {w['speedup']:.2f}), atom-steps per rank {w['atom_steps_per_rank']} "
+              f"(imbalance {w['imbalance']:.3f}), front {w['measured_m_s']:.6g} m/s")
     print(f"2 ranks: compute load imbalance (slowest/fastest rank) {rows['strong'][-1]['load_imbalance']:.3f}; "
           "comm time includes the wait for the slower rank")
     print("2 ranks vs 1: max deviation of the final vertex displacements, relative to the largest, "

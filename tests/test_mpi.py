@@ -44,6 +44,23 @@ def test_block_range_covers_every_element_once(n, size):
     assert max(lengths) - min(lengths) <= 1
 
 
+@pytest.mark.parametrize("partition", ["cyclic", "block"])
+@pytest.mark.parametrize("size", [1, 2, 3])
+def test_partitions_own_every_element_once(partition, size):
+    owned = []
+    for rank in range(size):
+        comm = SerialComm(partition)
+        comm.size, comm.rank = size, rank
+        owned.append(comm.owned(13))
+    assert sorted(np.concatenate(owned).tolist()) == list(range(13))
+    assert max(map(len, owned)) - min(map(len, owned)) <= 1
+    in_rank_order = np.concatenate(owned)  # what gathering the ranks' rows yields
+    values = np.arange(13.0) ** 2
+    assert SerialComm().gather_elements(values[in_rank_order], in_rank_order).tolist() == values.tolist()
+    with pytest.raises(ValueError, match="partition 'stripes'"):
+        SerialComm("stripes")
+
+
 def test_plain_run_does_not_start_mpi(monkeypatch):
     for var in ("PMI_SIZE", "PMIX_SIZE", "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS"):
         monkeypatch.delenv(var, raising=False)
@@ -96,8 +113,9 @@ def test_rank_checkpoints_resume_only_together(tmp_path):
 
 
 @pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (the mpich wheel provides one)")
-@pytest.mark.parametrize("scene", ["plate_small", "tension_small"])
-def test_two_ranks_match_the_serial_run(tmp_path, scene):
+@pytest.mark.parametrize("scene,partition", [("plate_small", "cyclic"), ("plate_small", "block"),
+                                             ("tension_small", "cyclic")])
+def test_two_ranks_match_the_serial_run(tmp_path, scene, partition):
     from msdem.scenes.run import run_scene
 
     if importlib.util.find_spec("mpi4py") is None:  # not imported here: that would start MPI in pytest
@@ -108,12 +126,13 @@ def test_two_ranks_match_the_serial_run(tmp_path, scene):
     serial = run_scene(config, scene, str(POTENTIAL), tmp_path / "serial")
     env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
     cmd = [MPIEXEC, "-n", "2", sys.executable, "-m", "msdem.cli", "dem", "--config", str(config_path), "--scene", scene,
-           "--potential", str(POTENTIAL), "--outdir", str(tmp_path / "mpi"), "--threads", "1"]
+           "--potential", str(POTENTIAL), "--outdir", str(tmp_path / "mpi"), "--threads", "1", "--partition", partition]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "2 MPI ranks" in proc.stdout
     dist = json.loads((tmp_path / "mpi" / "summary.json").read_text())
-    assert dist["mpi_ranks"] == 2 and serial["mpi_ranks"] == 1
+    assert dist["mpi_ranks"] == 2 and serial["mpi_ranks"] == 1 and len(dist["atom_steps_per_rank"]) == 2
+    assert sum(dist["atom_steps_per_rank"]) == dist["atom_steps"]
     # the same relaxations, step for step: the samples followed the same paths
     for key in ("relaxations", "atom_steps", "macro_steps", "elements", "unconverged_relaxations"):
         assert dist[key] == serial[key], key

@@ -93,7 +93,7 @@ class DEM:
 
     def __init__(self, mesh: TetMesh, law, dt_safety: float = 0.5, check_cfl: bool = True,
                  energy_limit_J: float | None = None, comm=None):
-        from msdem.dem.parallel import SerialComm, block_range
+        from msdem.dem.parallel import SerialComm
 
         if not 0 < dt_safety < (1 if check_cfl else 10):
             raise ValueError(f"dt_safety = {dt_safety} must lie in (0, 1): a fraction of the CFL limit")
@@ -101,12 +101,11 @@ class DEM:
         self.mesh = mesh
         self.law = law
         self.comm = comm or SerialComm()
-        lo, hi = block_range(mesh.n_elements, self.comm.size, self.comm.rank)
-        self.owned = slice(lo, hi)  # this rank's elements (all of them when serial)
-        self.first_element = lo
+        self.owned = self.comm.owned(mesh.n_elements)  # this rank's element indices (all of them when serial)
         n_law = getattr(law, "n", None)
-        if n_law is not None and n_law != hi - lo:
-            raise ValueError(f"rank {self.comm.rank}: the material law has {n_law} samples for {hi - lo} own elements")
+        if n_law is not None and n_law != len(self.owned):
+            raise ValueError(f"rank {self.comm.rank}: the material law has {n_law} samples for "
+                             f"{len(self.owned)} own elements")
         self._tets = mesh.tets[self.owned]
         self._shifts = mesh.shifts[self.owned]
         ref = mesh.vertex_positions()
@@ -212,7 +211,7 @@ class DEM:
     def _check(self, state: DEMState) -> None:
         """Stop with a diagnostic naming the element or node and the step, never silent NaNs."""
         bad = np.flatnonzero(~np.all(np.isfinite(state.stress), axis=(1, 2)))
-        first_bad = self.comm.min(int(bad[0]) + self.first_element if bad.size else self.mesh.n_elements)
+        first_bad = self.comm.min(int(self.owned[bad[0]]) if bad.size else self.mesh.n_elements)
         if first_bad < self.mesh.n_elements:  # every rank raises, naming the same (global) element
             e = first_bad
             raise DivergenceError(f"step {state.step}: element {e} has a non-finite stress "

@@ -1,7 +1,10 @@
 """Elements distributed over MPI ranks: each rank owns a contiguous block of elements and their
 atomic samples; every rank holds all vertices and runs the same vertex Verlet.
 
-Per macro step a rank computes D_e, the sample stresses and the face forces (eq. 5–11) of its own
+Which elements a rank owns: `block` (contiguous runs of element indices: slabs of a box mesh) or
+`cyclic` (element e on rank e mod P: every region spread over all ranks, so a wave front that has
+reached only part of the body still loads every rank; the default, since the vertices are
+replicated anyway and locality buys nothing here). Per macro step a rank computes D_e, the sample stresses and the face forces (eq. 5–11) of its own
 elements only, then the partial vertex forces are summed over the ranks (one Allreduce of 3N
 doubles). Small global quantities (mean stress, strain energy, the divergence check) are sums or
 minima over the ranks. With one rank (or no MPI launcher) the same code runs on `SerialComm` and
@@ -21,6 +24,9 @@ import numpy as np
 _LAUNCHER_SIZE_VARS = ("PMI_SIZE", "PMIX_SIZE", "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS")
 
 
+PARTITIONS = ("cyclic", "block")
+
+
 class SerialComm:
     """The one-rank communicator: every reduction returns its input."""
 
@@ -28,9 +34,19 @@ class SerialComm:
     size = 1
     local_rank = 0
 
-    def __init__(self):
+    def __init__(self, partition: str = "cyclic"):
+        if partition not in PARTITIONS:
+            raise ValueError(f"partition {partition!r}: expected one of {PARTITIONS}")
+        self.partition = partition
         self.reduced_bytes = 0  # bytes entering reductions on this rank (0 here: nothing is sent)
         self.reductions = 0
+
+    def owned(self, n_items: int) -> np.ndarray:
+        """Indices of this rank's elements, ascending (all of them on one rank)."""
+        if self.partition == "block":
+            lo, hi = block_range(n_items, self.size, self.rank)
+            return np.arange(lo, hi)
+        return np.arange(self.rank, n_items, self.size)
 
     @property
     def is_root(self) -> bool:
@@ -46,6 +62,13 @@ class SerialComm:
         """The rows of every rank, concatenated in rank order (on every rank)."""
         return array
 
+    def gather_elements(self, array, owned):
+        """Per-element rows of all ranks in global element order (on every rank)."""
+        rows, index = self.gather_rows(np.asarray(array)), self.gather_rows(np.asarray(owned))
+        out = np.empty_like(rows)
+        out[index] = rows
+        return out
+
     def agree(self, value) -> bool:
         """True when every rank passes the same value (used before a collective decision)."""
         return True
@@ -57,8 +80,8 @@ class SerialComm:
 class MPIComm(SerialComm):
     """mpi4py's COMM_WORLD behind the same small interface; counts what the reductions move."""
 
-    def __init__(self, comm=None):
-        super().__init__()
+    def __init__(self, comm=None, partition: str = "cyclic"):
+        super().__init__(partition)
         if comm is None:
             from mpi4py import MPI
 
@@ -109,18 +132,18 @@ def launched_by_mpi() -> bool:
     return False
 
 
-def get_comm(mode: str = "auto") -> SerialComm:
+def get_comm(mode: str = "auto", partition: str = "cyclic") -> SerialComm:
     """'auto': MPI when launched by mpiexec/srun with several ranks; 'on': always MPI; 'off': serial."""
     if mode not in ("auto", "on", "off"):
         raise ValueError(f"mpi mode {mode!r}: expected 'auto', 'on' or 'off'")
     if mode == "off" or (mode == "auto" and not launched_by_mpi()):
-        return SerialComm()
+        return SerialComm(partition)
     try:
-        comm = MPIComm()
+        comm = MPIComm(partition=partition)
     except ImportError as exc:
         raise RuntimeError("started under an MPI launcher but mpi4py is not importable "
                            f"({exc}); install msdem's dependencies or pass --mpi off") from exc
-    return comm if comm.size > 1 or mode == "on" else SerialComm()
+    return comm if comm.size > 1 or mode == "on" else SerialComm(partition)
 
 
 def block_range(n_items: int, size: int, rank: int) -> tuple[int, int]:

@@ -181,7 +181,7 @@ def run_wave(law, kind, cells, size_nm, velocity_m_s=1.0, travel_fraction=0.75, 
         if k % 50 == 0 and dem.comm.is_root:
             log.info("%s wave: macro step %d/%d, t = %.4g ns", kind, k, n_steps, state.time_s * 1e9)
         if vtu_dir is not None and k in frame_steps:
-            stress = dem.comm.gather_rows(state.stress)  # collective: the stresses of all elements
+            stress = dem.comm.gather_elements(state.stress, dem.owned)  # collective: all elements' stresses
             if dem.comm.is_root:
                 write_vtu(Path(vtu_dir) / f"{kind}_{k:06d}.vtu", mesh, state, stress)
         if checkpoint is not None and checkpoint.due(k):

@@ -41,13 +41,11 @@ def build_sample_law(params, n_elements: int, dem: dict, seed: int, cubic_gpa, c
     for all elements from one stream, so a distributed run has the serial run's samples)."""
     from msdem.crystal import random_rotation
     from msdem.dem.coupling import SampleLaw
-    from msdem.dem.parallel import SerialComm, block_range
+    from msdem.dem.parallel import SerialComm
 
     comm = comm or SerialComm()
     rng = np.random.default_rng(seed)
-    rotations = np.array([random_rotation(rng) for _ in range(n_elements)])
-    lo, hi = block_range(n_elements, comm.size, comm.rank)
-    rotations = rotations[lo:hi]
+    rotations = np.array([random_rotation(rng) for _ in range(n_elements)])[comm.owned(n_elements)]
     s = dem["sample"]
     kwargs = dict(n_cells=int(s["cells"]), fmax_eV_A=float(s["fmax_eV_A"]), skin_A=float(s["skin_A"]))
     if dem.get("backend", "cpu") == "cuda":
@@ -99,7 +97,8 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     from msdem.dem.checkpoint import Checkpointer, fingerprint
 
     outdir = Path(outdir)
-    key = fingerprint(sc, dem["sample"], dem["coupling"], dem["dt_safety"], seed, Path(potential).read_text(), comm.size)
+    key = fingerprint(sc, dem["sample"], dem["coupling"], dem["dt_safety"], seed, Path(potential).read_text(), comm.size,
+                      comm.partition)
     ckpt = (Checkpointer(outdir / "checkpoint.pkl", checkpoint_every, key, resume, comm)
             if checkpoint_every or resume else None)
     common = {"dt_safety": dem["dt_safety"], "checkpoint": ckpt, "comm": comm}
@@ -113,12 +112,14 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
                        expected_speed_m_s=theory[kind], vtu_dir=(outdir / "vtu") if vtu else None, **common)
     counts = comm.sum(np.array([law.relaxations, law.unconverged.sum(), (law.unconverged > 0).sum(),
                                 law.batch.total_steps * law.batch.n_atoms], dtype=float)).astype(int)
+    per_rank = comm.gather_rows(np.array([law.batch.total_steps * law.batch.n_atoms]))  # load balance
     summary = {
         "scene": scene, "kind": kind, "elements": res["elements"], "seed": seed, "potential": str(potential),
         "coupling": dem["coupling"], "sample": dem["sample"], "backend": dem.get("backend", "cpu"),
         "density_kg_m3": law.density_kg_m3, "bounds": bounds, "theory_m_s": theory,
         "relaxations": int(counts[0]), "unconverged_relaxations": int(counts[1]),
         "unconverged_elements": int(counts[2]), "atom_steps": int(counts[3]), "mpi_ranks": comm.size,
+        "atom_steps_per_rank": [int(x) for x in per_rank],
         "dt_s": res["dt_s"], "dt_cfl_s": res["dt_cfl_s"], "macro_steps": res["macro_steps"],
         "wall_s": time.perf_counter() - t0, "setup_s": setup_s,
     }
@@ -191,6 +192,8 @@ def register(sub) -> None:
     p.add_argument("--vtu", action="store_true", help="waves: also write VTU snapshots (outdir/vtu/) for ParaView")
     p.add_argument("--mpi", choices=("auto", "on", "off"), default="auto",
                    help="distribute the elements over MPI ranks: auto = when started by mpiexec/srun with >1 rank")
+    p.add_argument("--partition", choices=("cyclic", "block"), default="cyclic",
+                   help="which elements a rank owns: element e on rank e mod P (cyclic) or contiguous blocks")
     p.set_defaults(func=_cmd)
 
 
@@ -199,7 +202,7 @@ def _cmd(args) -> int:
     from msdem.dem.parallel import get_comm
 
     config = load_config(args.config)
-    comm = get_comm(args.mpi)
+    comm = get_comm(args.mpi, args.partition)
     if not comm.is_root:
         logging.getLogger("msdem").setLevel(logging.WARNING)
     res = run_scene(config, args.scene, args.potential, args.outdir, args.seed,
