@@ -72,6 +72,21 @@ def test_plain_run_does_not_start_mpi(monkeypatch):
         get_comm("sometimes")
 
 
+def test_one_gpu_per_node_local_rank():
+    from msdem.dem.parallel import device_for_rank
+
+    comm = SerialComm()
+    got = []
+    for local in range(4):
+        comm.local_rank = local
+        got.append(device_for_rank(comm, 4))
+    assert got == [0, 1, 2, 3]
+    comm.local_rank = 5
+    assert device_for_rank(comm, 4) == 1  # more ranks than GPUs: shared round-robin
+    with pytest.raises(RuntimeError, match="shows no GPU"):
+        device_for_rank(comm, 0)
+
+
 def test_law_must_match_the_owned_elements():
     from msdem.dem.mesh import box_mesh
     from msdem.dem.model import DEM

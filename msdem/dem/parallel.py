@@ -16,9 +16,12 @@ PMIx, Open MPI or Slurm task variables are set), so a plain `msdem dem ...` neve
 
 from __future__ import annotations
 
+import logging
 import os
 
 import numpy as np
+
+log = logging.getLogger(__name__)
 
 #: environment variables set by MPI launchers (MPICH hydra, PMIx, Open MPI, Slurm srun)
 _LAUNCHER_SIZE_VARS = ("PMI_SIZE", "PMIX_SIZE", "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS")
@@ -89,9 +92,11 @@ class MPIComm(SerialComm):
         self.comm = comm
         self.rank = comm.Get_rank()
         self.size = comm.Get_size()
-        self.local_rank = int(os.environ.get("MPI_LOCALRANKID", os.environ.get("OMPI_COMM_WORLD_LOCAL_RANK",
-                                                                               os.environ.get("SLURM_LOCALID",
-                                                                                              self.rank))))
+        from mpi4py import MPI
+
+        node = comm.Split_type(MPI.COMM_TYPE_SHARED)  # the ranks sharing this node's memory (and GPUs)
+        self.local_rank = node.Get_rank()
+        node.Free()
 
     def sum(self, array):
         from mpi4py import MPI
@@ -144,6 +149,17 @@ def get_comm(mode: str = "auto", partition: str = "cyclic") -> SerialComm:
         raise RuntimeError("started under an MPI launcher but mpi4py is not importable "
                            f"({exc}); install msdem's dependencies or pass --mpi off") from exc
     return comm if comm.size > 1 or mode == "on" else SerialComm(partition)
+
+
+def device_for_rank(comm, n_gpus: int) -> int:
+    """The GPU of this rank: its node-local rank modulo the node's GPUs (one rank per GPU when the
+    launcher starts as many ranks per node as there are GPUs; more ranks share them round-robin)."""
+    if n_gpus < 1:
+        raise RuntimeError(f"rank {comm.rank}: dem.backend is 'cuda' but this node shows no GPU")
+    if comm.local_rank >= n_gpus:
+        log.warning("rank %d: %d GPUs on this node, node-local rank %d shares GPU %d", comm.rank, n_gpus,
+                    comm.local_rank, comm.local_rank % n_gpus)
+    return comm.local_rank % n_gpus
 
 
 def block_range(n_items: int, size: int, rank: int) -> tuple[int, int]:

@@ -37,7 +37,7 @@ def dem_settings(config: dict) -> dict:
 
 
 def build_sample_law(params, n_elements: int, dem: dict, seed: int, cubic_gpa, comm=None):
-    """The elements' samples (this rank's block of them when distributed: the orientations are drawn
+    """The elements' samples (this rank's share of them when distributed: the orientations are drawn
     for all elements from one stream, so a distributed run has the serial run's samples)."""
     from msdem.crystal import random_rotation
     from msdem.dem.coupling import SampleLaw
@@ -54,8 +54,9 @@ def build_sample_law(params, n_elements: int, dem: dict, seed: int, cubic_gpa, c
         if comm.size > 1:  # one rank per GPU: the node-local rank picks its device
             from numba import cuda
 
-            cuda.select_device(comm.local_rank % len(cuda.gpus))
+            from msdem.dem.parallel import device_for_rank
 
+            cuda.select_device(device_for_rank(comm, len(cuda.gpus)))
         batch = CudaSampleBatch(params, rotations, **kwargs)
     else:
         from msdem.sample import SampleBatch
