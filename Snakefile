@@ -17,6 +17,7 @@ validate(config, "workflow/schemas/config.schema.yaml")
 
 THREADS = config.get("threads", 2)
 CONFIG_FILE = "results/config/effective.yaml"  # the merged config every msdem command reads
+EXECUTION_ONLY = ("fit_chunks",)  # how jobs are cut, not what they compute: kept out of the effective config
 
 
 rule effective_config:
@@ -24,7 +25,7 @@ rule effective_config:
     output:
         CONFIG_FILE,
     params:
-        config=config,
+        config={k: v for k, v in config.items() if k not in EXECUTION_ONLY},
     run:
         import yaml
         from msdem.io_utils import atomic_write_text

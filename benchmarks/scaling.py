@@ -208,15 +208,14 @@ def bookkeeping_costs(cells=(40, 20, 20), steps=5) -> dict:
     t_el = t_all = 0.0
     for _ in range(steps):
         t = time.perf_counter()
-        d = dem.deformation(state.nodes, state.period)
-        dem.forces(state.nodes, state.period, law.stress(d))
+        dem.evaluate(state)  # D_e, the inverted-element check, the (linear) law, face forces
         t_el += time.perf_counter() - t
         t = time.perf_counter()
         dem.verlet_step(state)
         t_all += time.perf_counter() - t
     n_el, n_nodes = mesh.n_elements, len(mesh.nodes)
     per_el = t_el / steps / n_el
-    per_node = max(t_all - t_el, 0.0) / steps / n_nodes  # verlet_step minus one D + law + forces pass
+    per_node = max(t_all - t_el, 0.0) / steps / n_nodes  # verlet_step minus its evaluate: the vertex update
     return {"cells": list(cells), "elements": n_el, "nodes": n_nodes, "element_s": per_el, "node_s": per_node}
 
 

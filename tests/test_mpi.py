@@ -104,6 +104,35 @@ def test_law_must_match_the_owned_elements():
         DEM(box_mesh((2, 1, 1), (1e-8,) * 3), Law(), comm=TwoRanks())
 
 
+def test_inverted_element_is_named_by_its_global_index():
+    from msdem.dem.mesh import box_mesh
+    from msdem.dem.model import DEM, DivergenceError, LinearElasticLaw
+
+    class SecondOfTwo(SerialComm):  # rank 1 of 2, cyclic: elements 1, 3, 5, ...
+        size, rank = 2, 1
+
+    mesh = box_mesh((2, 1, 1), (1e-8,) * 3)
+    dem = DEM(mesh, LinearElasticLaw.isotropic(160e9, 0.22, 2330.0), comm=SecondOfTwo())
+    assert dem.owned.tolist() == list(range(1, 12, 2))
+    state = dem.initial_state()
+    nodes = state.nodes.copy()
+    node = mesh.tets[5, 0]  # push a vertex of element 5 through the opposite face
+    nodes[node] += 3.0 * (mesh.nodes[mesh.tets[5, 1:]].mean(axis=0) - nodes[node])
+    state.nodes = nodes
+    with pytest.raises(DivergenceError, match=r"element (\d+) is inverted") as err:
+        dem.evaluate(state)
+    first = int(err.value.args[0].split("element ")[1].split()[0])
+    assert first in dem.owned  # a global index of one of this rank's elements
+    with pytest.raises(ValueError, match="3 MPI ranks for 2 elements"):
+        class ThreeRanks(SerialComm):
+            size, rank = 3, 0
+
+        from msdem.dem.mesh import TetMesh
+
+        two = TetMesh(mesh.nodes, mesh.tets[:2], mesh.shifts[:2], mesh.period, mesh.periodic)
+        DEM(two, LinearElasticLaw.isotropic(160e9, 0.22, 2330.0), comm=ThreeRanks())
+
+
 def test_rank_checkpoints_resume_only_together(tmp_path):
     from msdem.dem.checkpoint import Checkpointer
 
@@ -162,3 +191,21 @@ def test_two_ranks_match_the_serial_run(tmp_path, scene, partition):
     key = "E_GPa" if scene.startswith("tension") else "measured_m_s"
     assert dist[key] == pytest.approx(serial[key], rel=1e-10)
     assert not list((tmp_path / "mpi").glob("checkpoint*"))
+
+
+@pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (the mpich wheel provides one)")
+def test_one_failing_rank_stops_them_all(tmp_path):
+    """Rank 0 cannot write its outputs (the output folder is a file): it must abort both ranks, not
+    leave rank 1 waiting at the final barrier."""
+    if importlib.util.find_spec("mpi4py") is None:
+        pytest.skip("mpi4py not installed")
+    config = {**yaml.safe_load((ROOT / "config" / "ci.yaml").read_text()), **CONFIG}
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(config))
+    (tmp_path / "blocked").write_text("a file where the output folder should be")
+    cmd = [MPIEXEC, "-n", "2", sys.executable, "-m", "msdem.cli", "dem", "--config", str(tmp_path / "config.yaml"),
+           "--scene", "tension_small", "--potential", str(POTENTIAL), "--outdir", str(tmp_path / "blocked"),
+           "--threads", "1"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "NUMBA_NUM_THREADS": "1"})
+    assert proc.returncode != 0
+    assert "msdem: error (rank 0):" in proc.stderr

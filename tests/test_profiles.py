@@ -1,5 +1,6 @@
 """The Slurm profiles name only rules that exist and resources the Slurm executor knows; a dry run
-through them turns the fit's starts into separate jobs and the DEM scenes into `srun -n 4` jobs."""
+through them turns the fit's starts into separate jobs and the DEM scenes into `srun -n 4` jobs; the same resources
+give `mpiexec -n 2` locally with the job's cores shared by its ranks."""
 
 import importlib.util
 import subprocess
@@ -50,5 +51,13 @@ def test_dry_run_through_the_slurm_profile():
     proc = _snakemake("--profile", "profiles/slurm", "-n", "-F", "results/dem/plate/summary.json", "--cores", "64")
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = proc.stdout + proc.stderr
-    assert "srun -n 4 msdem dem-scene" in out and "--threads 8" in out
+    assert "srun --mpi=pmi2 -n 4 msdem dem-scene" in out and "--threads 8" in out  # 8 = cpus_per_task
     assert out.count("rule fit_starts:") == 20
+
+
+def test_local_mpi_through_set_resources():
+    proc = _snakemake("-n", "-p", "-F", "results/dem/plate/summary.json", "--cores", "2", "--set-resources",
+                      "dem_scene:mpi=mpiexec", "dem_scene:tasks=2", "--set-threads", "dem_scene=2")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = proc.stdout + proc.stderr
+    assert "mpiexec -n 2 msdem dem-scene" in out and "--threads 1" in out  # 2 cores over 2 ranks

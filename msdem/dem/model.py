@@ -101,6 +101,8 @@ class DEM:
         self.mesh = mesh
         self.law = law
         self.comm = comm or SerialComm()
+        if self.comm.size > mesh.n_elements:
+            raise ValueError(f"{self.comm.size} MPI ranks for {mesh.n_elements} elements: every rank needs one")
         self.owned = self.comm.owned(mesh.n_elements)  # this rank's element indices (all of them when serial)
         n_law = getattr(law, "n", None)
         if n_law is not None and n_law != len(self.owned):
@@ -153,6 +155,13 @@ class DEM:
 
     def evaluate(self, state: DEMState, active=None) -> None:
         d = self.deformation(state.nodes, state.period)
+        det = np.linalg.det(d)
+        bad = np.flatnonzero(~(det > 0))
+        first_bad = self.comm.min(int(self.owned[bad[0]]) if bad.size else self.mesh.n_elements)
+        if first_bad < self.mesh.n_elements:  # every rank stops here, naming the same element
+            where = f" (det D = {det[bad[0]]:.3g})" if bad.size and int(self.owned[bad[0]]) == first_bad else ""
+            raise DivergenceError(f"step {state.step}: element {first_bad} is inverted or collapsed{where}; "
+                                  f"time step {self.dt:.3g} s, CFL estimate {self.dt_cfl:.3g} s")
         state.stress = self.law.stress(d, active)
         state.forces = self.forces(state.nodes, state.period, state.stress)
         state.extra["deformation"] = d
@@ -207,6 +216,20 @@ class DEM:
         state.time_s += dt
         state.step += 1
         self._check(state)
+        if self.comm.size > 1 and state.step % self.CONSISTENCY_EVERY == 0:
+            self._check_ranks_agree(state)
+
+    CONSISTENCY_EVERY = 100  # macro steps between checks that all ranks hold the same vertices
+
+    def _check_ranks_agree(self, state: DEMState) -> None:
+        """Every rank advances all vertices from the same summed forces; if an MPI library ever gave
+        the ranks different sums their histories would part silently: compare a digest."""
+        import hashlib
+
+        digest = hashlib.sha1(state.nodes.tobytes() + state.velocities.tobytes()).hexdigest()
+        if not self.comm.agree(digest):
+            raise DivergenceError(f"step {state.step}: the MPI ranks hold different vertex states "
+                                  "(the force Allreduce did not give every rank the same sums)")
 
     def _check(self, state: DEMState) -> None:
         """Stop with a diagnostic naming the element or node and the step, never silent NaNs."""

@@ -24,7 +24,7 @@ import numpy as np
 log = logging.getLogger(__name__)
 
 #: environment variables set by MPI launchers (MPICH hydra, PMIx, Open MPI, Slurm srun)
-_LAUNCHER_SIZE_VARS = ("PMI_SIZE", "PMIX_SIZE", "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS")
+_LAUNCHER_SIZE_VARS = ("PMI_SIZE", "PMIX_SIZE", "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS", "SLURM_STEP_NUM_TASKS")
 
 
 PARTITIONS = ("cyclic", "block")
@@ -79,6 +79,9 @@ class SerialComm:
     def barrier(self) -> None:
         pass
 
+    def abort(self, code: int) -> None:
+        """Stop every rank (a rank that fails alone would leave the others waiting in a collective)."""
+
 
 class MPIComm(SerialComm):
     """mpi4py's COMM_WORLD behind the same small interface; counts what the reductions move."""
@@ -125,16 +128,28 @@ class MPIComm(SerialComm):
     def barrier(self) -> None:
         self.comm.Barrier()
 
+    def abort(self, code: int) -> None:
+        import sys
+
+        sys.stdout.flush()
+        sys.stderr.flush()
+        self.comm.Abort(code)
+
+
+def launcher_size() -> int:
+    """How many ranks the launcher (mpiexec, mpirun, srun) says it started; 1 without one."""
+    size = 1
+    for var in _LAUNCHER_SIZE_VARS:
+        try:
+            size = max(size, int(os.environ.get(var, "1")))
+        except ValueError:
+            continue
+    return size
+
 
 def launched_by_mpi() -> bool:
     """True when an MPI launcher started this process with more than one rank."""
-    for var in _LAUNCHER_SIZE_VARS:
-        try:
-            if int(os.environ.get(var, "1")) > 1:
-                return True
-        except ValueError:
-            continue
-    return False
+    return launcher_size() > 1
 
 
 def get_comm(mode: str = "auto", partition: str = "cyclic") -> SerialComm:
@@ -148,6 +163,9 @@ def get_comm(mode: str = "auto", partition: str = "cyclic") -> SerialComm:
     except ImportError as exc:
         raise RuntimeError("started under an MPI launcher but mpi4py is not importable "
                            f"({exc}); install msdem's dependencies or pass --mpi off") from exc
+    if comm.size == 1 and launcher_size() > 1:  # never P independent serial runs writing the same files
+        raise RuntimeError(f"the launcher started {launcher_size()} processes but MPI sees one rank: mpi4py's MPI "
+                           "library does not match the launcher (with srun, try `srun --mpi=pmi2`, or mpiexec; --mpi off for one serial run)")
     return comm if comm.size > 1 or mode == "on" else SerialComm(partition)
 
 
@@ -156,9 +174,8 @@ def device_for_rank(comm, n_gpus: int) -> int:
     launcher starts as many ranks per node as there are GPUs; more ranks share them round-robin)."""
     if n_gpus < 1:
         raise RuntimeError(f"rank {comm.rank}: dem.backend is 'cuda' but this node shows no GPU")
-    if comm.local_rank >= n_gpus:
-        log.warning("rank %d: %d GPUs on this node, node-local rank %d shares GPU %d", comm.rank, n_gpus,
-                    comm.local_rank, comm.local_rank % n_gpus)
+    # (with Slurm's --ntasks-per-gpu=1 every task sees just its own GPU: n_gpus = 1, device 0)
+    log.debug("rank %d (node-local %d): GPU %d of %d", comm.rank, comm.local_rank, comm.local_rank % n_gpus, n_gpus)
     return comm.local_rank % n_gpus
 
 

@@ -185,6 +185,8 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_f
                        for i, (c, r, f) in enumerate(zip(kept, reports, cand_files))],
         "multistart": {"starts": fit["starts"], "seed": fit["seed"], "workers": fit["workers"], "wall_s": ms["wall_s"],
                        "blocks": len(starts_from) if starts_from else 1,
+                       "wall_s_means": "the sum of the blocks' run times (jobs ran apart)" if starts_from
+                       else "the multistart's wall time",
                        "evaluations": ms["evaluations"], "evaluations_per_s": ms["evaluations"] / ms["wall_s"]},
         "compare": {"wall_s": compare_wall, "final": {k: float(v[-1]) for k, v in curves.items()},
                     "evaluations": {k: len(v) for k, v in curves.items()}},

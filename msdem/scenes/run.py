@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import logging
+import sys
 import time
+import traceback
 from pathlib import Path
 
 import numpy as np
@@ -98,8 +100,8 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     from msdem.dem.checkpoint import Checkpointer, fingerprint
 
     outdir = Path(outdir)
-    key = fingerprint(sc, dem["sample"], dem["coupling"], dem["dt_safety"], seed, Path(potential).read_text(), comm.size,
-                      comm.partition)
+    layout = (comm.size, comm.partition) if comm.size > 1 else ()  # a serial run's checkpoint is the same either way
+    key = fingerprint(sc, dem["sample"], dem["coupling"], dem["dt_safety"], seed, Path(potential).read_text(), *layout)
     ckpt = (Checkpointer(outdir / "checkpoint.pkl", checkpoint_every, key, resume, comm)
             if checkpoint_every or resume else None)
     common = {"dt_safety": dem["dt_safety"], "checkpoint": ckpt, "comm": comm}
@@ -206,8 +208,17 @@ def _cmd(args) -> int:
     comm = get_comm(args.mpi, args.partition)
     if not comm.is_root:
         logging.getLogger("msdem").setLevel(logging.WARNING)
-    res = run_scene(config, args.scene, args.potential, args.outdir, args.seed,
-                    args.checkpoint_every, args.resume, args.vtu, comm)
+    try:
+        res = run_scene(config, args.scene, args.potential, args.outdir, args.seed,
+                        args.checkpoint_every, args.resume, args.vtu, comm)
+    except BaseException as exc:
+        if comm.size > 1:  # one failing rank must not leave the others waiting in a collective
+            if isinstance(exc, (InputError, OSError)):
+                print(f"msdem: error (rank {comm.rank}): {exc}", file=sys.stderr)
+            else:
+                traceback.print_exc()
+            comm.abort(2 if isinstance(exc, (InputError, OSError)) else 1)
+        raise
     if comm.is_root:
         key = "E_GPa" if res["kind"] == "tension" else "measured_m_s"
         ranks = f", {comm.size} MPI ranks" if comm.size > 1 else ""

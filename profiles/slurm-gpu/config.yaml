@@ -43,7 +43,7 @@ set-resources:
     runtime: 20
   dem_scene:               # 4 ranks, 4 GPUs: one rank per GPU
     slurm_partition: "gpu"
-    mpi: "srun"
+    mpi: "srun --mpi=pmi2"    # MPICH (the mpich wheel) speaks PMI-2; a site MPI may need another --mpi
     tasks: 4
     gpu: 4
     tasks_per_gpu: 1

@@ -43,7 +43,7 @@ set-resources:
     mem_mb: 2000
     runtime: 20
   dem_scene:               # elements over 4 MPI ranks (srun -n 4 msdem dem-scene ...), 8 threads each
-    mpi: "srun"
+    mpi: "srun --mpi=pmi2"    # MPICH (the mpich wheel) speaks PMI-2; a site MPI may need another --mpi
     tasks: 4
     cpus_per_task: 8
     mem_mb: 32000
