@@ -46,9 +46,7 @@ class TetMesh:
         return nodes[self.tets] + self.shifts * period
 
     def volumes(self, nodes=None, period=None) -> np.ndarray:
-        v = self.vertex_positions(nodes, period)
-        e = v[:, 1:] - v[:, :1]
-        return np.linalg.det(np.transpose(e, (0, 2, 1))) / 6.0
+        return tet_volumes(self.vertex_positions(nodes, period))
 
     def check(self, where: str = "mesh") -> "TetMesh":
         vol = self.volumes()
@@ -60,6 +58,12 @@ class TetMesh:
         if inv.size:
             raise InputError(f"{where}: element {inv[0]} is inverted (negative volume {vol[inv[0]]:.3g})")
         return self
+
+
+def tet_volumes(vertices) -> np.ndarray:
+    """Signed volumes of tetrahedra from their (E, 4, 3) vertex positions."""
+    e = vertices[:, 1:] - vertices[:, :1]
+    return np.linalg.det(np.transpose(e, (0, 2, 1))) / 6.0
 
 
 def box_mesh(n_cells, size_m, periodic=(False, False, False)) -> TetMesh:

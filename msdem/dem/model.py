@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from msdem.dem.mesh import TetMesh
+from msdem.dem.mesh import TetMesh, tet_volumes
 
 # vertex a of a tetrahedron and the other three (the face opposite a)
 _OPP = np.array([[1, 2, 3], [0, 3, 2], [0, 1, 3], [0, 2, 1]])
@@ -156,11 +156,9 @@ class DEM:
     def evaluate(self, state: DEMState, active=None) -> None:
         d = self.deformation(state.nodes, state.period)
         det = np.linalg.det(d)
-        bad = np.flatnonzero(~(det > 0))
-        first_bad = self.comm.min(int(self.owned[bad[0]]) if bad.size else self.mesh.n_elements)
-        if first_bad < self.mesh.n_elements:  # every rank stops here, naming the same element
-            where = f" (det D = {det[bad[0]]:.3g})" if bad.size and int(self.owned[bad[0]]) == first_bad else ""
-            raise DivergenceError(f"step {state.step}: element {first_bad} is inverted or collapsed{where}; "
+        e = self._first_bad_element(~(det > 0))
+        if e is not None:  # every rank stops here, naming the same element
+            raise DivergenceError(f"step {state.step}: element {e} is inverted or collapsed; "
                                   f"time step {self.dt:.3g} s, CFL estimate {self.dt_cfl:.3g} s")
         state.stress = self.law.stress(d, active)
         state.forces = self.forces(state.nodes, state.period, state.stress)
@@ -183,9 +181,7 @@ class DEM:
 
     def mean_stress(self, state: DEMState) -> np.ndarray:
         """Volume-averaged stress over all elements (a sum over the ranks)."""
-        v = self._vertices(state.nodes, state.period)
-        e = v[:, 1:] - v[:, :1]
-        vol = np.linalg.det(np.transpose(e, (0, 2, 1))) / 6.0
+        vol = tet_volumes(self._vertices(state.nodes, state.period))
         parts = self.comm.sum(np.concatenate([np.einsum("e,eij->ij", vol, state.stress).ravel(), [vol.sum()]]))
         return parts[:9].reshape(3, 3) / parts[9]
 
@@ -231,12 +227,17 @@ class DEM:
             raise DivergenceError(f"step {state.step}: the MPI ranks hold different vertex states "
                                   "(the force Allreduce did not give every rank the same sums)")
 
+    def _first_bad_element(self, bad_own) -> int | None:
+        """The lowest global index among the flagged own elements of all ranks (a reduction: every
+        rank gets the same answer), None when no rank flags one."""
+        bad = np.flatnonzero(bad_own)
+        first = self.comm.min(int(self.owned[bad[0]]) if bad.size else self.mesh.n_elements)
+        return first if first < self.mesh.n_elements else None
+
     def _check(self, state: DEMState) -> None:
         """Stop with a diagnostic naming the element or node and the step, never silent NaNs."""
-        bad = np.flatnonzero(~np.all(np.isfinite(state.stress), axis=(1, 2)))
-        first_bad = self.comm.min(int(self.owned[bad[0]]) if bad.size else self.mesh.n_elements)
-        if first_bad < self.mesh.n_elements:  # every rank raises, naming the same (global) element
-            e = first_bad
+        e = self._first_bad_element(~np.all(np.isfinite(state.stress), axis=(1, 2)))
+        if e is not None:  # every rank raises, naming the same (global) element
             raise DivergenceError(f"step {state.step}: element {e} has a non-finite stress "
                                   f"(time step {self.dt:.3g} s, CFL estimate {self.dt_cfl:.3g} s)")
         if not np.all(np.isfinite(state.velocities)):
