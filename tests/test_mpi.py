@@ -3,12 +3,15 @@ launcher detection; per-rank checkpoints resume only together."""
 
 from __future__ import annotations
 
+import copy
 import importlib.util
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -133,27 +136,67 @@ def test_inverted_element_is_named_by_its_global_index():
         DEM(two, LinearElasticLaw.isotropic(160e9, 0.22, 2330.0), comm=ThreeRanks())
 
 
-def test_rank_checkpoints_resume_only_together(tmp_path):
+def test_rank_checkpoints_resume_at_the_newest_common_step(tmp_path):
     from msdem.dem.checkpoint import Checkpointer
 
-    class Fake(SerialComm):  # rank 0 of 2; the other rank reports `other`
+    class Fake(SerialComm):  # rank 0 of 2; the other rank holds checkpoints at the steps `other`
         size, rank = 2, 0
 
         def __init__(self, other):
             super().__init__()
             self.other = other
 
-        def agree(self, value):
-            return value == self.other
+        def allgather(self, value):
+            return [value, self.other]
 
-    ck = Checkpointer(tmp_path / "checkpoint.pkl", 10, "key", comm=Fake(other=20))
+    ck = Checkpointer(tmp_path / "checkpoint.pkl", 10, "key", comm=Fake(other=[10, 20]))
     assert ck.path.name == "checkpoint.rank0of2.pkl"
-    ck.save({"step": 20, "x": 1})
-    assert ck.load() == {"step": 20, "x": 1}
-    ck.comm.other = 30  # the other rank was killed between the two saves
+    ck.save({"step": 10, "x": 1})
+    ck.save({"step": 20, "x": 2})
+    assert ck.prev.exists()
+    assert ck.load() == {"step": 20, "x": 2}
+    ck.comm.other = [10]  # the other rank was killed before it saved step 20
+    assert ck.load() == {"step": 10, "x": 1}
+    ck.comm.other = []  # the other rank has no checkpoint
     assert ck.load() is None
-    ck.comm.other = None  # the other rank has no checkpoint
-    assert ck.load() is None
+    ck.clear()
+    assert not ck.path.exists() and not ck.prev.exists()
+
+
+@pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (the mpich wheel provides one)")
+def test_two_ranks_killed_and_resumed_give_the_uninterrupted_run(tmp_path):
+    if importlib.util.find_spec("mpi4py") is None:
+        pytest.skip("mpi4py not installed")
+    config = copy.deepcopy({**yaml.safe_load((ROOT / "config" / "ci.yaml").read_text()), **CONFIG})
+    config["dem"]["scenes"]["plate_long"] = {"kind": "plate", "cells": [16, 1, 1], "size_nm": [160, 10, 10],
+                                             "ramp_elements": 4}
+    cfg = tmp_path / "config.yaml"
+    cfg.write_text(yaml.safe_dump(config, sort_keys=False))
+    env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
+
+    def cmd(outdir, *extra):
+        return [MPIEXEC, "-n", "2", sys.executable, "-m", "msdem.cli", "dem", "--config", str(cfg), "--scene",
+                "plate_long", "--potential", str(POTENTIAL), "--outdir", str(outdir), "--threads", "1", *extra]
+
+    subprocess.run(cmd(tmp_path / "ref"), check=True, capture_output=True, env=env, timeout=600)
+    ref = json.loads((tmp_path / "ref" / "summary.json").read_text())
+    run = tmp_path / "run"
+    proc = subprocess.Popen(cmd(run, "--checkpoint-every", "5", "--resume"), env=env, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while len(list(run.glob("checkpoint.rank*of2.pkl.prev"))) < 2 and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run ended before it could be killed; make the scene longer"
+    os.killpg(proc.pid, signal.SIGKILL)  # mpiexec and both ranks
+    proc.wait()
+    assert not (run / "summary.json").exists()
+    again = subprocess.run(cmd(run, "--checkpoint-every", "5", "--resume"), check=True, capture_output=True,
+                           text=True, env=env, timeout=600)
+    assert "resuming from" in again.stderr  # it continued, it did not start afresh
+    res = json.loads((run / "summary.json").read_text())
+    assert res["measured_m_s"] == pytest.approx(ref["measured_m_s"], rel=1e-12)
+    assert res["macro_steps"] == ref["macro_steps"] and res["relaxations"] == ref["relaxations"]
+    assert not list(run.glob("checkpoint*"))
 
 
 @pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (the mpich wheel provides one)")
@@ -166,7 +209,7 @@ def test_two_ranks_match_the_serial_run(tmp_path, scene, partition):
         pytest.skip("mpi4py not installed")
     config = {**yaml.safe_load((ROOT / "config" / "ci.yaml").read_text()), **CONFIG}
     config_path = tmp_path / "config.yaml"
-    config_path.write_text(yaml.safe_dump(config))
+    config_path.write_text(yaml.safe_dump(config, sort_keys=False))
     serial = run_scene(config, scene, str(POTENTIAL), tmp_path / "serial")
     env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
     cmd = [MPIEXEC, "-n", "2", sys.executable, "-m", "msdem.cli", "dem", "--config", str(config_path), "--scene", scene,
@@ -200,7 +243,7 @@ def test_one_failing_rank_stops_them_all(tmp_path):
     if importlib.util.find_spec("mpi4py") is None:
         pytest.skip("mpi4py not installed")
     config = {**yaml.safe_load((ROOT / "config" / "ci.yaml").read_text()), **CONFIG}
-    (tmp_path / "config.yaml").write_text(yaml.safe_dump(config))
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
     (tmp_path / "blocked").write_text("a file where the output folder should be")
     cmd = [MPIEXEC, "-n", "2", sys.executable, "-m", "msdem.cli", "dem", "--config", str(tmp_path / "config.yaml"),
            "--scene", "tension_small", "--potential", str(POTENTIAL), "--outdir", str(tmp_path / "blocked"),

@@ -20,7 +20,11 @@ def fingerprint(*parts) -> str:
 
 
 class Checkpointer:
-    """save(step, state) every `every` steps; load() the last one if its fingerprint matches."""
+    """save(state) every `every` steps; load() the newest one whose fingerprint matches.
+
+    The previous checkpoint is kept (`<name>.prev`), so a distributed run killed while its ranks
+    were saving (some at step k, some still at k − every) resumes at the newest step that every
+    rank has, instead of starting afresh."""
 
     def __init__(self, path, every: int, key: str, resume: bool = True, comm=None):
         from msdem.dem.parallel import SerialComm
@@ -30,6 +34,7 @@ class Checkpointer:
         if self.comm.size > 1:  # checkpoint.pkl -> checkpoint.rank1of2.pkl
             path = path.with_name(f"{path.stem}.rank{self.comm.rank}of{self.comm.size}{path.suffix}")
         self.path = path
+        self.prev = path.with_name(path.name + ".prev")
         self.every = int(every)
         self.key = key
         self.resume = resume
@@ -44,32 +49,40 @@ class Checkpointer:
             pickle.dump({"key": self.key, "state": state}, fh, protocol=pickle.HIGHEST_PROTOCOL)
             fh.flush()
             os.fsync(fh.fileno())
+        if self.path.exists():
+            os.replace(self.path, self.prev)
         os.replace(tmp, self.path)
 
     def load(self):
-        state = self._load_local()
-        step = None if state is None else state.get("step")
-        if self.comm.size > 1 and not (self.comm.agree(step) and step is not None):
-            if step is not None:
-                log.warning("%s: the other ranks' checkpoints are missing or at another step, starting afresh", self.path)
+        if not self.resume:
             return None
-        return state
+        mine = {s["step"]: s for s in map(self._load_file, (self.path, self.prev)) if s is not None}
+        common = set(mine)
+        for steps in self.comm.allgather(sorted(mine)):
+            common &= set(steps)
+        if not common:
+            if mine:
+                log.warning("%s: the other ranks have no checkpoint at the same step, starting afresh", self.path)
+            return None
+        step = max(common)
+        log.info("resuming from %s at macro step %d", self.path, step)
+        return mine[step]
 
-    def _load_local(self):
-        if not (self.resume and self.path.exists()):
+    def _load_file(self, path):
+        if not path.exists():
             return None
         try:
-            with open(self.path, "rb") as fh:
+            with open(path, "rb") as fh:
                 data = pickle.load(fh)
         except Exception as exc:  # a truncated file cannot happen (atomic rename) but say so if it does
-            log.warning("%s: unreadable checkpoint (%s), starting afresh", self.path, exc)
+            log.warning("%s: unreadable checkpoint (%s), ignored", path, exc)
             return None
         if data.get("key") != self.key:
-            log.warning("%s: checkpoint belongs to another run (inputs changed), starting afresh", self.path)
+            log.warning("%s: checkpoint belongs to another run (inputs changed), ignored", path)
             return None
-        log.info("resuming from %s", self.path)
         return data["state"]
 
     def clear(self) -> None:
-        if self.path.exists():
-            self.path.unlink()
+        for path in (self.path, self.prev):
+            if path.exists():
+                path.unlink()

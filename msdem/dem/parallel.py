@@ -72,9 +72,14 @@ class SerialComm:
         out[index] = rows
         return out
 
+    def allgather(self, value) -> list:
+        """Every rank's value, in rank order (on every rank)."""
+        return [value]
+
     def agree(self, value) -> bool:
         """True when every rank passes the same value (used before a collective decision)."""
-        return True
+        values = self.allgather(value)
+        return all(v == values[0] for v in values)
 
     def barrier(self) -> None:
         pass
@@ -121,9 +126,8 @@ class MPIComm(SerialComm):
         parts = self.comm.allgather(np.asarray(array))
         return np.concatenate(parts)
 
-    def agree(self, value) -> bool:
-        values = self.comm.allgather(value)
-        return all(v == values[0] for v in values)
+    def allgather(self, value) -> list:
+        return self.comm.allgather(value)
 
     def barrier(self) -> None:
         self.comm.Barrier()
