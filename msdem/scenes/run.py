@@ -113,15 +113,15 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
         res = run_wave(law, kind, cells, sc["size_nm"], velocity_m_s=sc.get("velocity_m_s", 1.0),
                        travel_fraction=sc.get("travel_fraction", 0.75), ramp_elements=sc.get("ramp_elements", 12.0),
                        expected_speed_m_s=theory[kind], vtu_dir=(outdir / "vtu") if vtu else None, **common)
-    counts = comm.sum(np.array([law.relaxations, law.unconverged.sum(), (law.unconverged > 0).sum(),
-                                law.batch.total_steps * law.batch.n_atoms], dtype=float)).astype(int)
+    counts = comm.sum(np.array([law.relaxations, law.unconverged.sum(), (law.unconverged > 0).sum()],
+                               dtype=float)).astype(int)
     per_rank = comm.gather_rows(np.array([law.batch.total_steps * law.batch.n_atoms]))  # load balance
     summary = {
         "scene": scene, "kind": kind, "elements": res["elements"], "seed": seed, "potential": str(potential),
         "coupling": dem["coupling"], "sample": dem["sample"], "backend": dem.get("backend", "cpu"),
         "density_kg_m3": law.density_kg_m3, "bounds": bounds, "theory_m_s": theory,
         "relaxations": int(counts[0]), "unconverged_relaxations": int(counts[1]),
-        "unconverged_elements": int(counts[2]), "atom_steps": int(counts[3]), "mpi_ranks": comm.size,
+        "unconverged_elements": int(counts[2]), "atom_steps": int(per_rank.sum()), "mpi_ranks": comm.size,
         "atom_steps_per_rank": [int(x) for x in per_rank],
         "dt_s": res["dt_s"], "dt_cfl_s": res["dt_cfl_s"], "macro_steps": res["macro_steps"],
         "wall_s": time.perf_counter() - t0, "setup_s": setup_s,

@@ -49,16 +49,22 @@ def cfl_sweep(factors=(0.5, 0.8, 0.9, 0.95, 1.0, 1.05, 1.2, 1.5, 2.0), steps=200
     return out
 
 
-def long_run_linear(steps=10_000, dt_safety=0.5, cells=(3, 3, 3)) -> dict:
-    mesh = box_mesh(cells, (30e-9,) * 3, periodic=(True, True, True))
-    dem = DEM(mesh, LINEAR, dt_safety=dt_safety)
-    state = _random_vibration(dem)
+def _relative_energy_history(dem, state, steps: int):
+    """Verlet steps recording (kinetic + strain energy) / initial − 1; returns it and the start time."""
     e0 = dem.kinetic_energy(state) + dem.strain_energy(state)
     rel = np.empty(steps)
     t0 = time.perf_counter()
     for k in range(steps):
         dem.verlet_step(state)
         rel[k] = (dem.kinetic_energy(state) + dem.strain_energy(state)) / e0 - 1
+    return rel, t0
+
+
+def long_run_linear(steps=10_000, dt_safety=0.5, cells=(3, 3, 3)) -> dict:
+    mesh = box_mesh(cells, (30e-9,) * 3, periodic=(True, True, True))
+    dem = DEM(mesh, LINEAR, dt_safety=dt_safety)
+    state = _random_vibration(dem)
+    rel, t0 = _relative_energy_history(dem, state, steps)
     n = steps // 10
     return {"steps": steps, "dt_safety": dt_safety, "max_abs_rel_energy_error": float(np.max(np.abs(rel))),
             "drift_first_to_last_tenth": float(rel[-n:].mean() - rel[:n].mean()), "wall_s": time.perf_counter() - t0}
@@ -82,12 +88,7 @@ def long_run_samples(params, steps=500, cells=(3, 3, 3), dt_safety=0.5, seed=1, 
     k = 2 * np.pi / size[0]
     state.velocities[:, 0] = 2.0 * np.sin(k * mesh.nodes[:, 1])
     state.velocities[:, 1] = 2.0 * np.sin(k * mesh.nodes[:, 2])
-    e0 = dem.kinetic_energy(state) + dem.strain_energy(state)
-    rel = np.empty(steps)
-    t0 = time.perf_counter()
-    for s in range(steps):
-        dem.verlet_step(state)
-        rel[s] = (dem.kinetic_energy(state) + dem.strain_energy(state)) / e0 - 1
+    rel, t0 = _relative_energy_history(dem, state, steps)
     m = max(1, steps // 10)
     return {"steps": steps, "elements": n, "fmax_eV_A": fmax, "max_abs_rel_energy_error": float(np.max(np.abs(rel))),
             "drift_first_to_last_tenth": float(rel[-m:].mean() - rel[:m].mean()),
