@@ -8,8 +8,10 @@ BAR_TO_GPA = 1.0e-4  # LAMMPS metal pressure unit (bar) in GPa
 AMU_KG = 1.66053906660e-27  # atomic mass unit in kg
 A3_M3 = 1.0e-30  # Å^3 in m^3
 KB_EV_PER_K = 8.617333262e-5  # Boltzmann constant in eV/K
-# (eV/Å)/amu -> Å/ps^2: (1.602176634e-19 J / 1e-10 m) / 1.66053906660e-27 kg, times 1e10 Å/m, 1e-24 s^2/ps^2
-FORCE_PER_MASS_TO_A_PER_PS2 = 1.602176634e-19 / 1.66053906660e-27 * 1.0e-4  # 9648.53
+EV_J = 1.602176634e-19  # 1 eV in J (exact, SI 2019)
+GPA_PA = 1.0e9  # 1 GPa in Pa
+# (eV/Å)/amu -> Å/ps^2: (EV_J / 1e-10 m) / AMU_KG, times 1e10 Å/m, 1e-24 s^2/ps^2
+FORCE_PER_MASS_TO_A_PER_PS2 = EV_J / AMU_KG * 1.0e-4  # 9648.53
 MASS_SI_AMU = 28.0855  # standard atomic weight of silicon
 
 
