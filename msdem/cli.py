@@ -17,7 +17,7 @@ from msdem.errors import InputError
 log = logging.getLogger("msdem")
 
 #: modules with a `register(subparsers)` function adding their sub-commands (keep their imports light)
-PLUGIN_MODULES: list[str] = ["msdem.fit.cli", "msdem.sample.cli", "msdem.scenes.run", "msdem.report.build", "msdem.report.regress", "msdem.stability.cli", ]
+PLUGIN_MODULES: list[str] = ["msdem.fit.cli", "msdem.sample.cli", "msdem.scenes.cli", "msdem.report.build", "msdem.report.regress", "msdem.stability.cli", ]
 
 
 def _threads(args) -> None:

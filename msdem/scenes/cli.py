@@ -1,0 +1,55 @@
+"""`msdem dem-scene` (alias `dem`): run one coupled DEM scene from the config."""
+
+from __future__ import annotations
+
+import logging
+import sys
+import traceback
+
+from msdem.errors import InputError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("dem-scene", aliases=["dem"], help="run one coupled DEM scene (tension, plate, rod, shear); "
+                       "under mpiexec/srun the elements are split over the ranks")
+    p.add_argument("--config", required=True)
+    p.add_argument("--scene", required=True)
+    p.add_argument("--potential", required=True, help=".tersoff file of the atomic samples")
+    p.add_argument("--outdir", required=True)
+    p.add_argument("--seed", type=int, default=None, help="orientation seed (default dem.seed)")
+    p.add_argument("--threads", type=int, default=None)
+    p.add_argument("--checkpoint-every", type=int, default=0, help="write outdir/checkpoint.pkl every N macro steps")
+    p.add_argument("--resume", action="store_true", help="continue from outdir/checkpoint.pkl if it matches this run")
+    p.add_argument("--vtu", action="store_true", help="waves: also write VTU snapshots (outdir/vtu/) for ParaView")
+    p.add_argument("--mpi", choices=("auto", "on", "off"), default="auto",
+                   help="distribute the elements over MPI ranks: auto = when started by mpiexec/srun with >1 rank")
+    p.add_argument("--partition", choices=("cyclic", "block"), default="cyclic",
+                   help="which elements a rank owns: element e on rank e mod P (cyclic) or contiguous blocks")
+    p.set_defaults(func=_cmd)
+
+
+def _cmd(args) -> int:
+    from msdem.config import load_config
+    from msdem.dem.parallel import get_comm
+    from msdem.scenes.run import run_scene
+
+    config = load_config(args.config)
+    comm = get_comm(args.mpi, args.partition)
+    if not comm.is_root:
+        logging.getLogger("msdem").setLevel(logging.WARNING)
+    try:
+        res = run_scene(config, args.scene, args.potential, args.outdir, args.seed,
+                        args.checkpoint_every, args.resume, args.vtu, comm)
+    except BaseException as exc:
+        if comm.size > 1:  # one failing rank must not leave the others waiting in a collective
+            if isinstance(exc, (InputError, OSError)):
+                print(f"msdem: error (rank {comm.rank}): {exc}", file=sys.stderr)
+            else:
+                traceback.print_exc()
+            comm.abort(2 if isinstance(exc, (InputError, OSError)) else 1)
+        raise
+    if comm.is_root:
+        key = "E_GPa" if res["kind"] == "tension" else "measured_m_s"
+        ranks = f", {comm.size} MPI ranks" if comm.size > 1 else ""
+        print(f"{args.scene}: {key} = {res[key]:.4g} ({res['elements']} elements{ranks}, {res['wall_s']:.1f} s)")
+    return 0
