@@ -119,3 +119,29 @@ def load_mesh(path) -> TetMesh:
     tets = np.concatenate(tets).astype(int)
     mesh = TetMesh(np.asarray(m.points, float)[:, :3], tets, np.zeros((len(tets), 4, 3), dtype=int), np.zeros(3))
     return mesh.check(str(path))
+
+
+def voronoi_grains(mesh: TetMesh, elements_per_grain: float, seed: int) -> np.ndarray:
+    """Grain index (E,) of every element: seeded Voronoi cells of round(E / elements_per_grain)
+    uniformly random sites in the mesh's bounding box (`grains_from_sites`)."""
+    if not elements_per_grain >= 1:
+        raise InputError(f"elements_per_grain = {elements_per_grain}: expected a number >= 1")
+    n_grains = max(1, int(round(mesh.n_elements / float(elements_per_grain))))
+    lo = mesh.nodes.min(axis=0)
+    extent = np.where(mesh.period > 0, mesh.period, np.ptp(mesh.nodes, axis=0))
+    return grains_from_sites(mesh, lo + np.random.default_rng(seed).random((n_grains, 3)) * extent)
+
+
+def grains_from_sites(mesh: TetMesh, sites_m) -> np.ndarray:
+    """Grain index (E,) of every element: the Voronoi site nearest its centroid (minimum-image
+    distance along periodic directions). Grains are renumbered 0..G−1 in order of first appearance,
+    so sites whose Voronoi cell holds no centroid leave no gaps."""
+    centroids = mesh.vertex_positions().mean(axis=1)
+    d = centroids[:, None, :] - np.asarray(sites_m, float)[None, :, :]
+    periodic = mesh.period > 0
+    d[..., periodic] -= np.round(d[..., periodic] / mesh.period[periodic]) * mesh.period[periodic]
+    nearest = np.argmin(np.einsum("egk,egk->eg", d, d), axis=1)
+    used, first, index = np.unique(nearest, return_index=True, return_inverse=True)
+    rank = np.empty(len(used), dtype=int)
+    rank[np.argsort(first)] = np.arange(len(used))
+    return rank[index]
