@@ -1,0 +1,63 @@
+"""Static, linear homogenization of a tetrahedral mesh: what a quasi-static scene must converge to.
+
+Each element is a constant-strain tetrahedron with its own stiffness C_e (a grain's rotated cubic
+C, or any other). The mesh is periodic along x, stretched by the macroscopic strain ε_xx through
+its period (a vertex image at shift s moves by s·(ε_xx L_x, 0, 0)), every other face traction-free.
+The equilibrium K u = f is one sparse solve; E = ⟨σ_xx⟩/ε_xx and ν from the volume change,
+ΔV/V = (1 − 2ν) ε_xx, as in the tension scene. With the small-strain linear law the DEM's face
+forces (eq. 11) are this element's nodal forces B_eᵀ σ_e V_e, so a quasi-static DEM run must give
+these moduli up to its geometric nonlinearity (O(ε), cancelled by a fit symmetric in ±ε).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from msdem.dem.mesh import TetMesh
+
+
+def shape_gradients(mesh: TetMesh) -> tuple[np.ndarray, np.ndarray]:
+    """(E, 4, 3) gradients ∇N_a of the linear shape functions and (E,) reference volumes."""
+    v = mesh.vertex_positions()
+    edges = np.transpose(v[:, 1:] - v[:, :1], (0, 2, 1))  # columns X_c − X_0
+    inv = np.linalg.inv(edges)  # row c−1: ∇N_c
+    grad = np.concatenate([-inv.sum(axis=1, keepdims=True), inv], axis=1)
+    return grad, np.linalg.det(edges) / 6.0
+
+
+def uniaxial_moduli(mesh: TetMesh, stiffness_pa, strain_xx: float = 1e-3) -> dict:
+    """E_GPa, nu and the mean stresses (GPa) of the mesh under ε_xx with free lateral faces.
+
+    stiffness_pa: (E, 3, 3, 3, 3) or (3, 3, 3, 3) elastic tensors, Pa."""
+    from scipy.sparse import coo_matrix, identity
+    from scipy.sparse.linalg import spsolve
+
+    if not mesh.periodic[0] or mesh.periodic[1] or mesh.periodic[2]:
+        raise ValueError("uniaxial_moduli: the mesh must be periodic along x only")
+    c = np.broadcast_to(np.asarray(stiffness_pa, float), (mesh.n_elements, 3, 3, 3, 3))
+    grad, vol = shape_gradients(mesh)
+    ke = np.einsum("e,eaj,eijkl,ebl->eaibk", vol, grad, c, grad).reshape(-1, 12, 12)
+    dofs = (3 * mesh.tets[:, :, None] + np.arange(3)).reshape(-1, 12)
+    n = 3 * len(mesh.nodes)
+    k = coo_matrix((ke.ravel(), (np.repeat(dofs, 12, axis=1).ravel(), np.tile(dofs, (1, 12)).ravel())),
+                   shape=(n, n)).tocsr()
+    jump = mesh.shifts * np.array([strain_xx * mesh.period[0], 0.0, 0.0])  # (E, 4, 3) image displacements
+    f = -np.einsum("eab,eb->ea", ke, jump.reshape(-1, 12))
+    rhs = np.bincount(dofs.ravel(), weights=f.ravel(), minlength=n)
+    # rigid translations and the rotation about x are free: a relative 1e-12 penalty pins them
+    # (it moves the answer by ~1e-12 relative; stresses do not see rigid motion)
+    u = spsolve((k + 1e-12 * abs(k).max() * identity(n)).tocsc(), rhs).reshape(-1, 3)
+    disp = u[mesh.tets] + jump
+    eps = np.einsum("eai,eaj->eij", disp, grad)
+    eps = 0.5 * (eps + np.transpose(eps, (0, 2, 1)))
+    sigma = np.einsum("eijkl,ekl->eij", c, eps)
+    mean_sigma = np.einsum("e,eij->ij", vol, sigma) / vol.sum()
+    dv = float(np.sum(vol * np.trace(eps, axis1=1, axis2=2)) / vol.sum())
+    return {"E_GPa": float(mean_sigma[0, 0] / strain_xx / 1e9), "nu": 0.5 * (1.0 - dv / strain_xx),
+            "mean_stress_GPa": (mean_sigma / 1e9).tolist(), "strain_xx": strain_xx}
+
+
+def rotate_stiffness(c_ijkl, rotations) -> np.ndarray:
+    """(S, 3, 3, 3, 3) tensors Q·C rotated by each rotation Q (S, 3, 3): C'_ijkl = Q_ia Q_jb Q_kc Q_ld C_abcd."""
+    q = np.asarray(rotations, float)
+    return np.einsum("sia,sjb,skc,sld,abcd->sijkl", q, q, q, q, c_ijkl, optimize=True)

@@ -1,0 +1,55 @@
+"""Static linear homogenization of a mesh (msdem.dem.homogenize) against exact answers and the DEM.
+
+- one isotropic material: any mesh gives exactly E and ν of the material (uniaxial stress is a
+  homogeneous solution that satisfies the free lateral faces);
+- one single crystal along a cube axis: E = 1/S11, ν = −S12/S11 of the compliance (exact);
+- random grains: the quasi-static DEM tension scene with the same per-element linear law is the
+  dynamic route to the same equilibrium (to its geometric nonlinearity, O(ε) = 1e-4 here).
+"""
+
+import numpy as np
+import pytest
+
+from msdem.crystal import random_rotation
+from msdem.dem.homogenize import rotate_stiffness, uniaxial_moduli
+from msdem.dem.mesh import box_mesh
+from msdem.dem.model import LinearElasticLaw
+from msdem.polycrystal import cubic_tensor
+from msdem.scenes.core import run_tension
+
+C_SI = (165.6, 63.4, 78.1)  # GPa, the paper's Table 2 set
+
+
+def _mesh(cells=(3, 2, 2)):
+    return box_mesh(cells, 1e-8 * np.array(cells, float), periodic=(True, False, False))
+
+
+def test_isotropic_material_exact():
+    law = LinearElasticLaw.isotropic(150e9, 0.27, 2330.0)
+    res = uniaxial_moduli(_mesh(), law.c)
+    assert res["E_GPa"] == pytest.approx(150.0, rel=1e-9)
+    assert res["nu"] == pytest.approx(0.27, abs=1e-9)
+    assert np.abs(np.array(res["mean_stress_GPa"]))[[1, 2], [1, 2]].max() < 1e-9
+
+
+def test_cube_axis_single_crystal_exact():
+    c11, c12, c44 = C_SI
+    s11 = (c11 + c12) / ((c11 - c12) * (c11 + 2 * c12))
+    s12 = -c12 / ((c11 - c12) * (c11 + 2 * c12))
+    res = uniaxial_moduli(_mesh(), cubic_tensor(*C_SI) * 1e9)
+    assert res["E_GPa"] == pytest.approx(1.0 / s11, rel=1e-9)
+    assert res["nu"] == pytest.approx(-s12 / s11, abs=1e-9)
+
+
+def test_random_grains_equal_quasi_static_dem_tension():
+    mesh = _mesh((2, 2, 2))
+    rng = np.random.default_rng(7)
+    c_e = rotate_stiffness(cubic_tensor(*C_SI) * 1e9, [random_rotation(rng) for _ in range(mesh.n_elements)])
+    static = uniaxial_moduli(mesh, c_e)
+    dem = run_tension(LinearElasticLaw(c_e, 2330.0), (2, 2, 2), [20, 20, 20], strain_max=1e-4, increments=2,
+                      stabilize_steps=400, damping=0.05)
+    assert dem["E_GPa"] == pytest.approx(static["E_GPa"], rel=1e-6)  # observed 1e-7
+    # the DEM measures ν from the exact volume, ΔV/V = ε(1 − 2ν) + ε²(ν² − 2ν): a line fitted through
+    # ε = 0, h, 2h (h = 5e-5) has the slope a + 2hb, so its ν exceeds the linear one by h(2ν − ν²)
+    nu = static["nu"]
+    assert dem["nu"] == pytest.approx(nu + 5e-5 * (2 * nu - nu * nu), abs=1e-6)
