@@ -7,97 +7,61 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import logging
 import os
+import re
 import sys
 
 from msdem.errors import InputError
 
-log = logging.getLogger("msdem")
+#: each stage's cli module, in pipeline order: `register(subparsers)` adds its sub-commands; the modules
+#: import nothing heavy at module level (the command's own imports happen when it runs)
+STAGE_CLIS: list[str] = ["msdem.properties_cli", "msdem.targets.cli", "msdem.fit.cli", "msdem.stability.cli",
+                         "msdem.sample.cli", "msdem.scenes.cli", "msdem.report.cli"]
 
-#: modules with a `register(subparsers)` function adding their sub-commands (keep their imports light)
-PLUGIN_MODULES: list[str] = ["msdem.fit.cli", "msdem.sample.cli", "msdem.scenes.cli", "msdem.report.build", "msdem.report.regress", "msdem.stability.cli", ]
+_UNSIGNED = r"(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+#: a value, not an option: numbers separated by commas and/or spaces, the first one negative
+NUMBERS = re.compile(rf"^-{_UNSIGNED}(?:\s*[,\s]\s*[-+]?{_UNSIGNED})*$")
 
 
 def _threads(args) -> None:
-    """Pass --threads on to numba (Snakemake does not set NUMBA_NUM_THREADS)."""
+    """Pass --threads on to numba (Snakemake does not set NUMBA_NUM_THREADS). A stage's cli module may
+    have imported numba already: its config is read again so that the pool starts with this size
+    (else numba's next compilation refuses the changed variable)."""
     n = getattr(args, "threads", None)
-    if n:
-        os.environ["NUMBA_NUM_THREADS"] = str(n)
-        import numba
+    if not n:
+        return
+    before = os.environ.get("NUMBA_NUM_THREADS")
+    os.environ["NUMBA_NUM_THREADS"] = str(n)
+    import numba
+    from numba.np.ufunc import parallel
 
-        numba.set_num_threads(min(int(n), numba.config.NUMBA_NUM_THREADS))
-
-
-def cmd_properties(args) -> int:
-    from msdem.io_utils import atomic_write_json
-    from msdem.tersoff.params import TersoffParams
-
-    params = TersoffParams.from_lammps(args.potential, args.element)  # bad files fail before JAX loads
-    if args.a is not None and not (args.a > 0):
-        raise InputError(f"--a {args.a}: the lattice constant must be a positive number of Å")
-    from msdem.properties import PROPERTY_KEYS, diamond_properties
-
-    props = diamond_properties(params, args.a)
-    out = {k: props[k] for k in PROPERTY_KEYS}
-    if args.output:
-        atomic_write_json(args.output, {**out, "a_eval": args.a if args.a else props["a0"],
-                                        "potential": str(args.potential)})
-    if args.json:
-        print(json.dumps(out))
+    if parallel._is_initialized:  # the pool has its size (an earlier command in this process): keep its variable
+        if before is None:
+            del os.environ["NUMBA_NUM_THREADS"]
+        else:
+            os.environ["NUMBA_NUM_THREADS"] = before
     else:
-        units = {"a0": "Å", "Ec": "eV/atom"}
-        where = f"a = {args.a} Å" if args.a else f"a0 = {props['a0']:.6f} Å"
-        print(f"# {args.potential}: diamond properties at {where}")
-        for k in PROPERTY_KEYS:
-            print(f"{k:8s} {out[k]:14.6f} {units.get(k, 'GPa')}")
-    return 0
+        numba.core.config.reload_config()
+    numba.set_num_threads(min(int(n), numba.config.NUMBA_NUM_THREADS))
 
 
-def cmd_targets(args) -> int:
-    from msdem.config import load_config
-    from msdem.targets import tabulated_targets, write_targets
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse that reads a token of numbers beginning with a minus sign as a value, not an option:
+    `--rotation -0.31,0.5,0.2,0.78`, `--F -1,0,0,0,1,0,0,0,1` (argparse itself only knows single numbers).
+    Sub-parsers inherit the class."""
 
-    config = load_config(args.config)
-    source = config["targets"]["source"]
-    if source == "tabulated":
-        targets = tabulated_targets(config["reference"])
-    elif source == "pyscf":
-        from pathlib import Path
-
-        from msdem.targets.pyscf_dft import pyscf_targets
-
-        cache = args.cache or Path(args.output).parent / "pyscf_cache"
-        targets = pyscf_targets(config["targets"].get("pyscf"), cache, where=str(args.config),
-                                threads=config.get("threads"))
-    else:
-        raise InputError(f"{args.config}: targets.source: '{source}' is not implemented (use 'tabulated' or 'pyscf')")
-    write_targets(targets, args.output)
-    log.info("wrote %s (%s)", args.output, source)
-    return 0
+    def _parse_optional(self, arg_string):
+        if NUMBERS.match(arg_string) and not self._has_negative_number_optionals:
+            return None
+        return super()._parse_optional(arg_string)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="msdem", description=__doc__.splitlines()[0])
+def build_parser() -> ArgumentParser:
+    ap = ArgumentParser(prog="msdem", description=__doc__.splitlines()[0])
     ap.add_argument("-v", "--verbose", action="store_true", help="log at DEBUG level")
     sub = ap.add_subparsers(dest="command", required=True)
-
-    p = sub.add_parser("properties", help="a0, Ec and elastic constants of diamond for a .tersoff file")
-    p.add_argument("potential", help="LAMMPS .tersoff file")
-    p.add_argument("--element", default=None, help="entry to use (default: first single-species entry)")
-    p.add_argument("--a", type=float, default=None, help="evaluate at this lattice constant (Å) instead of a0")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--output", default=None, help="also write the JSON to this file (atomically)")
-    p.set_defaults(func=cmd_properties)
-
-    p = sub.add_parser("targets", help="write targets.json (the properties the fit must match)")
-    p.add_argument("--config", required=True, help="workflow config YAML")
-    p.add_argument("--output", required=True, help="targets.json to write")
-    p.add_argument("--cache", default=None, help="PySCF SCF cache folder (default: pyscf_cache next to --output)")
-    p.set_defaults(func=cmd_targets)
-
-    for module in PLUGIN_MODULES:  # stages that bring their own sub-commands: register(subparsers)
+    for module in STAGE_CLIS:  # each stage's cli.py adds its sub-commands: register(subparsers)
         importlib.import_module(module).register(sub)
     return ap
 

@@ -239,22 +239,3 @@ def _markdown(summary, targets, fit, props, paper_calc, macro, theory, figures) 
         ln += ["## Run times of the rules (s)", "", "| rule | wall (s) |", "|---|---|"]
         ln += [f"| {k} | {v:.1f} |" for k, v in summary["rule_wall_s"].items()]
     return "\n".join(ln) + "\n"
-
-
-def register(sub) -> None:
-    p = sub.add_parser("report", help="build results/report/{report.md, summary.json, figures}")
-    p.add_argument("--targets", required=True)
-    p.add_argument("--fit", required=True)
-    p.add_argument("--properties", required=True, help="`msdem properties --output` JSON of the potential used")
-    p.add_argument("--reference", required=True)
-    p.add_argument("--scenes", nargs="*", default=[], help="scene folders (with summary.json)")
-    p.add_argument("--convergence", default=None)
-    p.add_argument("--benchmarks", default="results/benchmarks/rules")
-    p.add_argument("--stability", default=None, help="results/stability/summary.md")
-    p.add_argument("--numerics", default=None, help="results/benchmarks/stability.json")
-    p.add_argument("--time-vs-error", default="results/benchmarks/time_vs_error.json",
-                   help="included when present (benchmarks/time_vs_error.py)")
-    p.add_argument("--outdir", required=True)
-    p.set_defaults(func=lambda a: build_report(a.targets, a.fit, a.properties, a.reference, a.scenes, a.outdir,
-                                               a.benchmarks, a.convergence, a.stability, a.numerics,
-                                               a.time_vs_error) and 0)

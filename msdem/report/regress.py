@@ -1,36 +1,88 @@
 """CI regression report: compare a run's summary.json with a committed baseline, with tolerances.
 
-Baseline file: {"values": {"dotted.key": number}, "tolerances": {"dotted.key": {"rel": r} | {"abs": a}}}
-(list items by index, e.g. "tension.0.E_GPa"). Prints a table of every checked quantity; exits 1
-when any moved beyond its tolerance or is missing.
+Baseline file: {"values": {"dotted.key": number}, "tolerances": {"dotted.key or pattern": {"rel": r} | {"abs": a}}}.
+Keys name quantities of the report's summary.json; scenes by their name, never by position:
+`scenes.<scene>.<quantity>` (e.g. "scenes.tension_48.nu", "scenes.plate.measured_m_s"). A tolerance key
+may be an fnmatch pattern ("scenes.*.nu"); an exact key wins over a pattern. Every checked quantity
+is printed; the check fails when one moved beyond its tolerance, is missing or not finite, or when
+the run has a quantity that a tolerance covers but the baseline lacks (a new scene: regenerate the
+baseline with `msdem regress SUMMARY BASELINE --update`).
 """
 
 from __future__ import annotations
 
-import sys
+import datetime
+import fnmatch
+import math
+
+from msdem.errors import InputError
+from msdem.io_utils import atomic_write_json
+
+DEFAULT_TOLERANCE = {"rel": 1e-6}
 
 
+def scenes_by_name(summary: dict) -> dict:
+    """{scene name: its results} from the report's summary (its `tension` list and `waves` by kind)."""
+    if isinstance(summary.get("scenes"), dict):
+        return summary["scenes"]
+    out = {}
+    for t in summary.get("tension") or []:
+        out[t["name"]] = dict(t)
+    for kind, w in (summary.get("waves") or {}).items():
+        out[w.get("scene", kind)] = {"kind": kind, **w}
+    return out
 
-def lookup(obj, dotted: str):
-    cur = obj
-    for part in dotted.split("."):
-        if isinstance(cur, list):
-            cur = cur[int(part)]
-        elif isinstance(cur, dict) and part in cur:
-            cur = cur[part]
-        else:
-            raise KeyError(dotted)
-    return cur
+
+def quantities(summary: dict) -> dict[str, float]:
+    """Every number of the summary as {dotted key: value}; scenes under `scenes.<name>.`, lists skipped."""
+    flat: dict[str, float] = {}
+
+    def walk(prefix, obj):
+        if isinstance(obj, dict):
+            for k, v in obj.items():
+                walk(f"{prefix}{k}.", v)
+        elif isinstance(obj, (int, float)) and not isinstance(obj, bool):
+            flat[prefix[:-1]] = float(obj)
+
+    walk("", {k: v for k, v in summary.items() if k not in ("tension", "waves", "scenes")})
+    walk("scenes.", scenes_by_name(summary))
+    return flat
 
 
-def compare(summary: dict, baseline: dict) -> tuple[list[dict], bool]:
+def lookup(summary: dict, dotted: str) -> float:
+    """One quantity of the summary by its dotted key (KeyError when absent)."""
+    return quantities(summary)[dotted]
+
+
+def tolerance_for(key: str, tolerances: dict) -> dict | None:
+    """The tolerance of `key`: its exact entry, else the first matching pattern, else None."""
+    if key in tolerances:
+        return tolerances[key]
+    return next((tol for pat, tol in tolerances.items() if fnmatch.fnmatchcase(key, pat)), None)
+
+
+def _check_keys(baseline: dict, where: str) -> None:
+    for key in baseline.get("values", {}):
+        if any(part.isdigit() for part in key.split(".")):
+            raise InputError(f"{where}: values.{key}: a list position; scenes are keyed by name "
+                             "(scenes.<scene>.<quantity>): regenerate with `msdem regress SUMMARY BASELINE --update`")
+    for key, tol in baseline.get("tolerances", {}).items():
+        if not (isinstance(tol, dict) and len(tol) == 1 and set(tol) <= {"abs", "rel"}
+                and isinstance(next(iter(tol.values())), (int, float)) and next(iter(tol.values())) >= 0):
+            raise InputError(f"{where}: tolerances.{key}: {tol!r} is not {{'abs': a}} or {{'rel': r}} with a >= 0")
+
+
+def compare(summary: dict, baseline: dict, where: str = "baseline") -> tuple[list[dict], bool]:
+    """One row per baseline value and per covered quantity the baseline lacks; ok when all pass."""
+    _check_keys(baseline, where)
+    flat, tolerances = quantities(summary), baseline.get("tolerances", {})
     rows, ok = [], True
     for key, ref in baseline["values"].items():
-        tol = baseline.get("tolerances", {}).get(key, {"rel": 1e-6})
-        try:
-            val = float(lookup(summary, key))
-        except (KeyError, IndexError, TypeError, ValueError):
-            rows.append({"key": key, "baseline": ref, "value": None, "tolerance": tol, "status": "MISSING"})
+        tol = tolerance_for(key, tolerances) or DEFAULT_TOLERANCE
+        val = flat.get(key)
+        if val is None or not math.isfinite(val):
+            rows.append({"key": key, "baseline": ref, "value": val, "tolerance": tol,
+                         "status": "MISSING" if val is None else "NOT FINITE"})
             ok = False
             continue
         allowed = tol["abs"] if "abs" in tol else tol["rel"] * abs(ref)
@@ -38,34 +90,38 @@ def compare(summary: dict, baseline: dict) -> tuple[list[dict], bool]:
         ok &= passed
         rows.append({"key": key, "baseline": ref, "value": val, "tolerance": tol, "delta": val - ref,
                      "status": "ok" if passed else "DRIFT"})
+    for key, val in flat.items():
+        tol = tolerance_for(key, tolerances)
+        if key not in baseline["values"] and tol is not None:
+            rows.append({"key": key, "baseline": None, "value": val, "tolerance": tol, "status": "NEW"})
+            ok = False
     return rows, ok
 
 
+def update_baseline(summary: dict, baseline: dict, path) -> dict:
+    """Rewrite `path` with the summary's values of every quantity its tolerances cover."""
+    _check_keys({"tolerances": baseline.get("tolerances", {})}, str(path))
+    tolerances = baseline.get("tolerances", {})
+    values = {k: v for k, v in quantities(summary).items() if tolerance_for(k, tolerances) is not None}
+    if not values:
+        raise InputError(f"{path}: no quantity of the summary is covered by the baseline's tolerances")
+    bad = [k for k, v in values.items() if not math.isfinite(v)]
+    if bad:
+        raise InputError(f"{path}: not finite in the summary: {', '.join(bad)}")
+    out = {k: v for k, v in baseline.items() if k not in ("values", "tolerances")}
+    out["updated"] = datetime.date.today().isoformat()
+    out["values"], out["tolerances"] = values, tolerances
+    atomic_write_json(path, out)
+    return values
+
+
 def format_table(rows) -> str:
-    out = [f"{'quantity':36s} {'baseline':>14s} {'this run':>14s} {'delta':>12s} {'tolerance':>14s}  status"]
+    out = [f"{'quantity':40s} {'baseline':>14s} {'this run':>14s} {'delta':>12s} {'tolerance':>14s}  status"]
     for r in rows:
         tol = r["tolerance"]
         tol_s = f"abs {tol['abs']:.3g}" if "abs" in tol else f"rel {tol['rel']:.3g}"
+        ref = "—" if r["baseline"] is None else f"{r['baseline']:.6g}"
         val = "—" if r["value"] is None else f"{r['value']:.6g}"
-        delta = "—" if r["value"] is None else f"{r['delta']:+.3g}"
-        out.append(f"{r['key']:36s} {r['baseline']:14.6g} {val:>14s} {delta:>12s} {tol_s:>14s}  {r['status']}")
+        delta = f"{r['delta']:+.3g}" if "delta" in r else "—"
+        out.append(f"{r['key']:40s} {ref:>14s} {val:>14s} {delta:>12s} {tol_s:>14s}  {r['status']}")
     return "\n".join(out)
-
-
-def register(sub) -> None:
-    p = sub.add_parser("regress", help="compare a summary.json with a baseline (CI regression report)")
-    p.add_argument("summary")
-    p.add_argument("baseline")
-    p.set_defaults(func=_cmd)
-
-
-def _cmd(args) -> int:
-    from msdem.config import load_json
-
-    data = {name: load_json(getattr(args, name), name) for name in ("summary", "baseline")}
-    rows, ok = compare(data["summary"], data["baseline"])
-    print(format_table(rows))
-    moved = [r["key"] for r in rows if r["status"] != "ok"]
-    print("regression: all within tolerance" if ok else f"regression: {len(moved)} moved beyond tolerance: {', '.join(moved)}")
-    sys.stdout.flush()
-    return 0 if ok else 1

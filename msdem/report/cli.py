@@ -1,0 +1,55 @@
+"""`msdem report` (tables, figures, summary.json) and `msdem regress` (the CI regression check)."""
+
+from __future__ import annotations
+
+import sys
+
+
+def register(sub) -> None:
+    p = sub.add_parser("report", help="build results/report/{report.md, summary.json, figures}")
+    p.add_argument("--targets", required=True)
+    p.add_argument("--fit", required=True)
+    p.add_argument("--properties", required=True, help="`msdem properties --output` JSON of the potential used")
+    p.add_argument("--reference", required=True)
+    p.add_argument("--scenes", nargs="*", default=[], help="scene folders (with summary.json)")
+    p.add_argument("--convergence", default=None)
+    p.add_argument("--benchmarks", default="results/benchmarks/rules")
+    p.add_argument("--stability", default=None, help="results/stability/summary.md")
+    p.add_argument("--numerics", default=None, help="results/benchmarks/stability.json")
+    p.add_argument("--time-vs-error", default=None,
+                   help="time_vs_error.json of benchmarks/time_vs_error.py, included when given")
+    p.add_argument("--outdir", required=True)
+    p.set_defaults(func=_cmd_report)
+
+    p = sub.add_parser("regress", help="compare a summary.json with a baseline (CI regression report)")
+    p.add_argument("summary", help="results/report/summary.json of the CI pipeline")
+    p.add_argument("baseline", help="tests/regression/baseline.json")
+    p.add_argument("--update", action="store_true",
+                   help="rewrite the baseline's values from this summary (keeping its tolerances) instead of comparing")
+    p.set_defaults(func=_cmd_regress)
+
+
+def _cmd_report(a) -> int:
+    from msdem.report.build import build_report
+
+    build_report(a.targets, a.fit, a.properties, a.reference, a.scenes, a.outdir, a.benchmarks, a.convergence,
+                 a.stability, a.numerics, a.time_vs_error)
+    return 0
+
+
+def _cmd_regress(args) -> int:
+    from msdem.config import load_json
+    from msdem.report.regress import compare, format_table, update_baseline
+
+    summary = load_json(args.summary, "summary")
+    baseline = load_json(args.baseline, "baseline")
+    if args.update:
+        values = update_baseline(summary, baseline, args.baseline)
+        print(f"regression: wrote {len(values)} values from {args.summary} to {args.baseline}")
+        return 0
+    rows, ok = compare(summary, baseline)
+    print(format_table(rows))
+    moved = [r["key"] for r in rows if r["status"] != "ok"]
+    print("regression: all within tolerance" if ok else f"regression: {len(moved)} moved beyond tolerance: {', '.join(moved)}")
+    sys.stdout.flush()
+    return 0 if ok else 1
