@@ -47,7 +47,7 @@ def worker(args) -> None:
     from msdem.dem.model import DEM
     from msdem.dem.parallel import MPIComm, SerialComm
     from msdem.properties import diamond_properties
-    from msdem.scenes.run import DEFAULT_DEM, build_sample_law
+    from msdem.scenes.run import build_sample_law, dem_settings
     from msdem.tersoff.params import TersoffParams
 
     class TimedComm(MPIComm):
@@ -70,7 +70,7 @@ def worker(args) -> None:
     props = diamond_properties(params)
     cells = tuple(args.cells)
     n_el = 6 * int(np.prod(cells))
-    dem_cfg = {**DEFAULT_DEM, "sample": {"cells": 2, "fmax_eV_A": 1e-4, "skin_A": 0.5}}
+    dem_cfg = dem_settings({"dem": {"sample": {"cells": 2, "fmax_eV_A": 1e-4, "skin_A": 0.5}}})
     law = build_sample_law(params, n_el, dem_cfg, 1, (props["C11"], props["C12"], props["C44"]), comm)
     mesh = box_mesh(cells, np.array(cells, float) * 10e-9, periodic=(True, False, False))
     dem = DEM(mesh, law, comm=comm)

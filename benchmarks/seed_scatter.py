@@ -1,7 +1,7 @@
 """Scatter of E and ν from the random grain orientations: one tension scene over several seeds,
 for two element counts, with the same potential.
 
-    python benchmarks/seed_scatter.py [--seeds 1 2 3 4 5] [--potential results/fit/best.tersoff]
+    python benchmarks/seed_scatter.py [--seeds 1 2 3 4 5] [--potential results/stability/best.tersoff]
 """
 
 import argparse
@@ -12,7 +12,7 @@ from pathlib import Path
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
-    ap.add_argument("--potential", default="results/fit/best.tersoff")
+    ap.add_argument("--potential", default="results/stability/best.tersoff")
     ap.add_argument("--out", default="results/benchmarks/seed_scatter.json")
     args = ap.parse_args()
     import numpy as np

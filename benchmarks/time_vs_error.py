@@ -74,13 +74,13 @@ def main():
     from msdem.properties import diamond_properties
     from msdem.scenes.core import hill_average, wave_speeds
     from msdem.tersoff.params import TersoffParams
-    from msdem.units import AMU_KG, MASS_SI_AMU
+    from msdem.units import MASS_SI_AMU, density_kg_m3
 
     params = TersoffParams.from_lammps(args.potential)
     props = diamond_properties(params)
     cubic = (props["C11"], props["C12"], props["C44"])
     hill = hill_average(*cubic)["hill"]
-    density = 8 * MASS_SI_AMU * AMU_KG / (props["a0"] * 1e-10) ** 3
+    density = density_kg_m3(8 * MASS_SI_AMU, props["a0"] ** 3)
     theory = wave_speeds(hill["B_GPa"], hill["G_GPa"], hill["E_GPa"], density)
     rows = []
     for name, s in settings(args.fmax_ref, args.with_n3):

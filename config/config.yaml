@@ -2,7 +2,7 @@
 reference: config/reference/silicon.yaml   # targets and macroscale references, with sources
 potential: config/potentials/paper_table2.tersoff   # the paper's Table 2 set, reported beside ours
 targets:
-  source: tabulated   # the paper's Table 1 (its ref. [25]); `pyscf` computes them by DFT (not yet implemented)
+  source: tabulated   # the paper's Table 1 (its ref. [25]); `pyscf` computes them by periodic DFT (config/dft.yaml)
 threads: 2
 fit:
   starts: 200        # random L-BFGS-B starts (seeded)

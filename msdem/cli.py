@@ -16,8 +16,8 @@ from msdem.errors import InputError
 
 #: each stage's cli module, in pipeline order: `register(subparsers)` adds its sub-commands; the modules
 #: import nothing heavy at module level (the command's own imports happen when it runs)
-STAGE_CLIS: list[str] = ["msdem.properties_cli", "msdem.targets.cli", "msdem.fit.cli", "msdem.stability.cli",
-                         "msdem.sample.cli", "msdem.scenes.cli", "msdem.report.cli"]
+STAGE_CLIS: list[str] = ["msdem.config_cli", "msdem.properties_cli", "msdem.targets.cli", "msdem.fit.cli",
+                         "msdem.stability.cli", "msdem.sample.cli", "msdem.scenes.cli", "msdem.report.cli"]
 
 _UNSIGNED = r"(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 #: a value, not an option: numbers separated by commas and/or spaces, the first one negative

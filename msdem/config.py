@@ -1,7 +1,11 @@
-"""Reading and validating the workflow configuration (schema plus meaning), one-line errors."""
+"""Reading and validating the workflow configuration: the schema (msdem/schemas/config.schema.yaml)
+holds every key's description and default, and one validator fills the defaults in (the same way
+Snakemake's `validate(config, schema)` does), so every stage sees the same complete config."""
 
 from __future__ import annotations
 
+import copy
+import functools
 import json
 from importlib import resources
 from pathlib import Path
@@ -10,22 +14,76 @@ import yaml
 
 from msdem.errors import InputError
 
+CONFIG_SCHEMA = "config.schema.yaml"
+
+
+@functools.lru_cache(maxsize=8)
+def _schema_text(name: str) -> str:
+    return resources.files("msdem.schemas").joinpath(name).read_text()
+
 
 def load_schema(name: str) -> dict:
-    text = resources.files("msdem.schemas").joinpath(name).read_text()
+    text = _schema_text(name)
     return json.loads(text) if name.endswith(".json") else yaml.safe_load(text)
 
 
-def validate(obj, schema_name: str, where: str) -> None:
-    """Raise InputError naming the first offending key path, e.g. `config.yaml: targets.source: ...`."""
+def _filling_validator(schema: dict):
+    """A Draft 2020-12 validator that, like snakemake.utils.validate, sets each absent property
+    to its schema `default` (recursively: objects filled in turn, scene entries included)."""
     import jsonschema
+    from jsonschema import validators
 
-    validator = jsonschema.Draft202012Validator(load_schema(schema_name))
-    errors = sorted(validator.iter_errors(obj), key=lambda e: list(e.absolute_path))
+    base = jsonschema.Draft202012Validator
+    check_properties = base.VALIDATORS["properties"]
+
+    def properties(validator, props, instance, sub):
+        if isinstance(instance, dict):
+            for key, prop in props.items():
+                if "default" in prop and key not in instance:
+                    instance[key] = copy.deepcopy(prop["default"])
+        yield from check_properties(validator, props, instance, sub)
+
+    return validators.extend(base, {"properties": properties})(schema)
+
+
+def _check(obj, schema: dict, prefix: str) -> None:
+    errors = sorted(_filling_validator(schema).iter_errors(obj), key=lambda e: [str(k) for k in e.absolute_path])
     if errors:
         err = errors[0]
-        key = ".".join(str(k) for k in err.absolute_path) or "(top level)"
-        raise InputError(f"{where}: {key}: {err.message}")
+        key = ".".join([*([prefix] if prefix else []), *(str(k) for k in err.absolute_path)]) or "(top level)"
+        raise InputError(f"{key}: {err.message}")
+
+
+def validate(obj, schema_name: str, where: str) -> None:
+    """Validate `obj` in place, filling in the schema's defaults; raise InputError naming the first
+    offending key path, e.g. `config.yaml: targets.source: ...`."""
+    try:
+        _check(obj, load_schema(schema_name), "")
+    except InputError as exc:
+        raise InputError(f"{where}: {exc}") from None
+
+
+def subschema(path: str) -> dict:
+    """The config schema of one block, e.g. 'fit' or 'targets.pyscf'."""
+    node = load_schema(CONFIG_SCHEMA)
+    for part in path.split("."):
+        node = node["properties"][part]
+    return node
+
+
+def block_settings(block, path: str) -> dict:
+    """A copy of one config block (e.g. config['fit'], path 'fit'), validated and with its defaults
+    filled in; for stages called with a partial config (the library's tests and benchmarks)."""
+    out = copy.deepcopy(block) if block is not None else {}
+    _check(out, subschema(path), path)
+    return out
+
+
+def defaults() -> dict:
+    """The complete configuration of an empty config file: every key at its schema default."""
+    out: dict = {}
+    _check(out, load_schema(CONFIG_SCHEMA), "")
+    return out
 
 
 def load_json(path, what: str = "file"):
@@ -49,12 +107,72 @@ def load_yaml(path, what: str = "file") -> dict:
         mark = getattr(exc, "problem_mark", None)
         line = f":{mark.line + 1}" if mark is not None else ""
         raise InputError(f"{path}{line}: not valid YAML ({getattr(exc, 'problem', exc)})") from None
+    if data is None:
+        data = {}
     if not isinstance(data, dict):
         raise InputError(f"{path}: expected a mapping of keys at the top level")
     return data
 
 
 def load_config(path) -> dict:
+    """The config file at `path`, validated, every absent key at its schema default."""
     config = load_yaml(path)
-    validate(config, "config.schema.yaml", str(path))
+    validate(config, CONFIG_SCHEMA, str(path))
     return config
+
+
+def _default_text(value) -> str:
+    if isinstance(value, dict):
+        return "" if not value else json.dumps(value)
+    return "null" if value is None else json.dumps(value, ensure_ascii=False)
+
+
+def _rows(schema: dict, prefix: str, out: list) -> None:
+    for key, prop in schema.get("properties", {}).items():
+        path = f"{prefix}{key}"
+        desc = " ".join(str(prop.get("description", "")).split())
+        if "enum" in prop:
+            desc += " (one of: " + ", ".join(f"`{v}`" for v in prop["enum"]) + ")"
+        required = key in schema.get("required", [])
+        default = "required" if required else (f"`{_default_text(prop['default'])}`" if "default" in prop and
+                                                _default_text(prop["default"]) else "")
+        out.append((path, default, desc))
+        _rows(prop, f"{path}.", out)
+        extra = prop.get("additionalProperties")
+        if isinstance(extra, dict) and extra.get("properties"):
+            _rows(extra, f"{path}.<name>.", out)
+
+
+def config_markdown() -> str:
+    """config/README.md: every key of the config schema with its default and description."""
+    schema = load_schema(CONFIG_SCHEMA)
+    rows: list = []
+    _rows(schema, "", rows)
+    lines = [
+        "# Configuration",
+        "",
+        "<!-- generated from msdem/schemas/config.schema.yaml by `msdem config-docs --output config/README.md`;"
+        " do not edit by hand -->",
+        "",
+        " ".join(schema["description"].split()),
+        "",
+        "- `config.yaml`: the paper-sized pipeline (`snakemake --cores 2 all`).",
+        "- `ci.yaml`: the small pipeline of CI's regression report (`--configfile config/ci.yaml`).",
+        "- `dft.yaml`, `dft_ci.yaml`: targets from periodic DFT (PySCF) instead of the tabulated ones.",
+        "- `reference/`: reference data with sources; `potentials/`: LAMMPS .tersoff files.",
+        "",
+        "A key is changed for one run with `--config`, e.g. `snakemake all --config threads=8`; the"
+        " merged config every stage reads is `results/config/effective.yaml` (`msdem effective-config`).",
+        "",
+        "| key | default | description |",
+        "|---|---|---|",
+    ]
+    lines += [f"| `{path}` | {default} | {desc.replace('|', '/')} |" for path, default, desc in rows]
+    return "\n".join(lines) + "\n"
+
+
+def schema_keys() -> list[str]:
+    """Every key path of the config schema (scene keys as dem.scenes.<name>.key), for the docs' test."""
+    rows: list = []
+    _rows(load_schema(CONFIG_SCHEMA), "", rows)
+    return [path for path, _, _ in rows]

@@ -1,4 +1,5 @@
-"""Diamond lattice, rotations and periodic cells."""
+"""Diamond lattice, rotations and periodic cells; the primitive cell and the strains of the elastic
+constants (the one home of both: properties, the PySCF targets and the stability checks use them)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,22 @@ DIAMOND_BASIS = np.array(
         [0.25, 0.25, 0.25], [0.25, 0.75, 0.75], [0.75, 0.25, 0.75], [0.75, 0.75, 0.25],
     ]
 )
+
+#: primitive fcc cell (rows, for a = 1) and the two diamond sites in it (Cartesian, for a = 1)
+PRIM_CELL = 0.5 * np.array([[0.0, 1.0, 1.0], [1.0, 0.0, 1.0], [1.0, 1.0, 0.0]])
+PRIM_SITES = np.array([[0.0, 0.0, 0.0], [0.25, 0.25, 0.25]])
+#: e_x⊗e_y, the direction of the shear of C44⁰ and C44
+E_XY = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+
+
+def ortho_strain(delta, xp=np):
+    """F = diag(1 + δ, 1/(1 + δ), 1), the volume-conserving strain of C′ (xp: numpy or jax.numpy)."""
+    return xp.diag(xp.array([1.0 + delta, 1.0 / (1.0 + delta), 1.0]))
+
+
+def shear_strain(gamma, xp=np):
+    """F = I + γ e_x⊗e_y, the shear of C44⁰ and C44 (eq. 14; xp: numpy or jax.numpy)."""
+    return xp.eye(3) + gamma * xp.asarray(E_XY)
 
 
 def diamond_fractional(n: int) -> np.ndarray:

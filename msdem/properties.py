@@ -13,6 +13,9 @@ another a (the fit's a*) they are the second derivatives of the paper's deformat
 
 Reference path (`finite_difference_properties`): the paper's central differences (eq. 16) of
 any energy callable (numba kernel, LAMMPS), with relaxation at each strain for C44.
+
+`equilibrium_lattice_constant` (the one a0 search) uses the numba kernel only: importing this
+module does not import JAX (the exact path imports it when first used).
 """
 
 from __future__ import annotations
@@ -21,26 +24,20 @@ import functools
 
 import numpy as np
 
+from msdem.crystal import PRIM_CELL, PRIM_SITES, ortho_strain, shear_strain
 from msdem.errors import InputError
-from msdem.tersoff import jax_energy  # noqa: F401  (enables JAX float64 before any jnp array exists)
 from msdem.tersoff.params import TersoffParams
 from msdem.units import EV_PER_A3_TO_GPA
 
 PROPERTY_KEYS = ("a0", "Ec", "B", "C_prime", "C11", "C12", "C44_0", "C44")
 ELASTIC_KEYS = ("B", "C_prime", "C11", "C12", "C44_0", "C44")
 
-#: primitive fcc cell (rows) and the two diamond sites, for a = 1
-PRIM_CELL = 0.5 * np.array([[0.0, 1.0, 1.0], [1.0, 0.0, 1.0], [1.0, 1.0, 0.0]])
-PRIM_SITES = np.array([[0.0, 0.0, 0.0], [0.25, 0.25, 0.25]])
-
 
 def deformation(x, delta, gamma):
     """F(x, δ, γ) as in the module docstring (works on numpy or JAX scalars)."""
     import jax.numpy as jnp
 
-    vol = jnp.diag(jnp.array([1.0 + delta, 1.0 / (1.0 + delta), 1.0]))
-    shear = jnp.eye(3) + gamma * jnp.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
-    return (1.0 + x) * vol @ shear
+    return (1.0 + x) * ortho_strain(delta, jnp) @ shear_strain(gamma, jnp)
 
 
 class DiamondModel:
@@ -48,7 +45,7 @@ class DiamondModel:
     lattice constants a >= a_min_A and strains of a few per cent."""
 
     def __init__(self, cutoff_A: float, a_min_A: float):
-        from msdem.tersoff.jax_energy import padded_topology
+        from msdem.tersoff.jax_energy import padded_topology  # (enables JAX float64 before any jnp array)
         from msdem.tersoff.kernel import NeighborList
 
         self.a_min_A = a_min_A
@@ -108,41 +105,34 @@ def model_for(cutoff_A: float, a_A: float) -> DiamondModel:
     return _cached_model(float(cutoff_A), float(a_min))
 
 
-def equilibrium_lattice_constant(params: TersoffParams, a_lo_A=4.0, a_hi_A=7.5, model=None):
-    """(a0 in Å, DiamondModel valid there): the diamond energy minimum, bracketed on a grid
-    with the numba kernel and polished by Newton steps on the exact dE/da and d²E/da²."""
-    import jax.numpy as jnp
+def equilibrium_lattice_constant(params: TersoffParams, a_lo_A: float = 3.5, a_hi_A: float = 8.0) -> float:
+    """Equilibrium lattice constant a0 (Å) of cubic diamond for `params`, from the numba kernel.
+
+    The energy per atom of the 2-atom primitive cell is scanned on a grid; the minimum is then
+    polished as the root of dE/da = tr(W)/a (W the kernel's virial), exact to ~1e-12 Å, without a
+    JAX compile. Raises InputError when the scan has no interior, bound minimum.
+    """
+    from scipy.optimize import brentq, minimize_scalar
 
     from msdem.tersoff.kernel import TersoffNumba
 
     engine = TersoffNumba(params)
-    grid = np.linspace(a_lo_A, a_hi_A, 71)
-    energies = np.array([engine.compute(a * PRIM_SITES, a * PRIM_CELL)[0] for a in grid])
-    k = int(np.nanargmin(energies))
-    if k in (0, len(grid) - 1) or not np.isfinite(energies[k]):
-        raise InputError(f"no diamond energy minimum between {a_lo_A} and {a_hi_A} Å for this parameter set")
+
+    def energy(a):
+        return engine.compute(a * PRIM_SITES, a * PRIM_CELL)[0] / 2.0
+
+    def dE_da(a):
+        return float(np.trace(engine.compute(a * PRIM_SITES, a * PRIM_CELL)[2])) / (2.0 * a)
+
+    grid = np.linspace(a_lo_A, a_hi_A, 91)
+    energies = np.array([energy(a) for a in grid])
+    k = int(np.nanargmin(energies)) if np.any(np.isfinite(energies)) else 0
+    if k in (0, len(grid) - 1) or not np.isfinite(energies[k]) or energies[k] >= 0.0:
+        raise InputError(f"no bound diamond energy minimum between {a_lo_A} and {a_hi_A} Å for this parameter set")
     lo, hi = grid[k - 1], grid[k + 1]
-    if model is None or model.a_min_A > lo:
-        model = model_for(params.cutoff, lo)
-    p = jnp.asarray(params.as_array())
-    a = grid[k]
-    for _ in range(60):
-        v = np.asarray(model.jit_property_vector(p, a))
-        g = v[1]
-        omega = a**3 / 8.0
-        curv = (9.0 * omega * v[2] / EV_PER_A3_TO_GPA + 2.0 * a * g) / a**2
-        if g > 0:
-            hi = min(hi, a)
-        else:
-            lo = max(lo, a)
-        a_new = a - g / curv if curv > 0 else 0.5 * (lo + hi)
-        if not (lo <= a_new <= hi):
-            a_new = 0.5 * (lo + hi)
-        if abs(a_new - a) < 1e-12:
-            a = a_new
-            break
-        a = a_new
-    return float(a), model
+    if dE_da(lo) < 0.0 < dE_da(hi):
+        return float(brentq(dE_da, lo, hi, xtol=1e-13, rtol=1e-15))
+    return float(minimize_scalar(energy, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10}).x)
 
 
 def diamond_properties(params: TersoffParams, a_A: float | None = None) -> dict:
@@ -150,12 +140,11 @@ def diamond_properties(params: TersoffParams, a_A: float | None = None) -> dict:
 
     Elastic constants are evaluated at `a_A` if given, else at the equilibrium a0.
     """
+    a0 = equilibrium_lattice_constant(params)
+    a = a0 if a_A is None else float(a_A)
+    model = model_for(params.cutoff, min(a0, a))
     import jax.numpy as jnp
 
-    a0, model = equilibrium_lattice_constant(params)
-    a = a0 if a_A is None else float(a_A)
-    if model.a_min_A > a * 0.99:
-        model = model_for(params.cutoff, a)
     v = np.asarray(model.jit_property_vector(jnp.asarray(params.as_array()), a))
     out = {"a0": a0, "Ec": float(v[0])}
     out.update({k: float(x) for k, x in zip(ELASTIC_KEYS, v[2:])})
@@ -181,12 +170,10 @@ def finite_difference_properties(energy_per_atom, a_A: float, step: float = 1e-3
         return (fn(h) - fn(-h)) / (2.0 * h)
 
     hydro = lambda x: energy_per_atom((1.0 + x) * eye, False)  # noqa: E731
-    ortho = lambda d: energy_per_atom(np.diag([1.0 + d, 1.0 / (1.0 + d), 1.0]), False)  # noqa: E731
+    ortho = lambda d: energy_per_atom(ortho_strain(d), False)  # noqa: E731
 
     def shear(g, relax):
-        f = eye.copy()
-        f[0, 1] = g
-        return energy_per_atom(f, relax)
+        return energy_per_atom(shear_strain(g), relax)
 
     bulk = (second(hydro) - 2.0 * first(hydro)) / (9.0 * omega)
     cp = second(ortho) / (4.0 * omega)

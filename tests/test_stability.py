@@ -15,7 +15,8 @@ import math
 import numpy as np
 import pytest
 
-from msdem.stability import FAILED, PASSED, UNSTABLE, diamond_a0, params_dict
+from msdem.properties import equilibrium_lattice_constant as diamond_a0
+from msdem.stability import FAILED, PASSED, UNSTABLE, params_dict
 from msdem.tersoff import PAPER_TABLE2
 
 SHEAR_UNSTABLE = dataclasses.replace(PAPER_TABLE2, costheta0=0.3)
@@ -24,11 +25,11 @@ TOO_STIFF = dataclasses.replace(PAPER_TABLE2, A=PAPER_TABLE2.A * 1000, B=PAPER_T
 
 # ---- a0 and geometry helpers -------------------------------------------------------------------
 def test_diamond_a0_is_the_zero_stress_lattice_constant():
-    from msdem.properties import PRIM_CELL, PRIM_SITES
+    from msdem.crystal import PRIM_CELL, PRIM_SITES
     from msdem.tersoff.kernel import TersoffNumba
 
     a0 = diamond_a0(PAPER_TABLE2)
-    assert abs(a0 - 5.42899) < 1e-5  # README: a0 = 5.4290 Å from the exact (JAX) path
+    assert abs(a0 - 5.42899) < 1e-5  # a0 = 5.4290 Å of the paper's set
     w = TersoffNumba(PAPER_TABLE2).compute(a0 * PRIM_SITES, a0 * PRIM_CELL)[2]
     assert abs(np.trace(w)) < 1e-9  # eV: no hydrostatic stress at a0
 
@@ -140,7 +141,7 @@ def test_paper_set_passes_the_paper_length_run(bc):
 def test_gamma_optical_matches_a_direct_frozen_phonon():
     """Independent reference: the Γ optical mode of the 2-atom cell from the force on one sublattice
     displaced by ±δ (numba kernel): ω² = 2k/m, k = -dF/du."""
-    from msdem.properties import PRIM_CELL, PRIM_SITES
+    from msdem.crystal import PRIM_CELL, PRIM_SITES
     from msdem.stability.phonons import diamond_phonopy, gamma_optical_THz
     from msdem.tersoff.kernel import TersoffNumba
     from msdem.units import FORCE_PER_MASS_TO_A_PER_PS2, MASS_SI_AMU

@@ -42,7 +42,7 @@ def inputs(n_samples, strain, seed):
 
 
 def max_diffs(cpu, gpu, out_c, out_g, cells):
-    dpos = np.einsum("sij,sjk->sik", gpu.frac - cpu.frac, cells)
+    dpos = np.einsum("sij,sjk->sik", gpu.save_positions() - cpu.save_positions(), cells)
     return {
         "max_stress_diff_GPa": float(np.max(np.abs(out_g["stress_GPa"] - out_c["stress_GPa"]))),
         "max_energy_diff_eV_per_atom": float(np.max(np.abs(out_g["energy_eV_per_atom"] - out_c["energy_eV_per_atom"]))),
@@ -77,7 +77,7 @@ def main():
         name = cuda.get_current_device().name
         device = name.decode() if isinstance(name, bytes) else str(name)
     params = PAPER_TABLE2
-    a_A = equilibrium_lattice_constant(params)[0]
+    a_A = equilibrium_lattice_constant(params)
     common = dict(n_cells=args.n_cells, a_A=a_A)
     spl = args.steps_per_launch
     gkw = dict(steps_per_launch=spl, max_registers=args.max_registers)

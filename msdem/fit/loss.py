@@ -31,12 +31,7 @@ LOG_PARAMS = {"A", "B", "lam1", "lam2", "beta", "n", "gamma", "c", "d"}
 # index of each property in DiamondModel.property_vector: (Ec, dE/da, B, C′, C11, C12, C44⁰, C44)
 _PV_INDEX = {"Ec": 0, "grad": 1, "B": 2, "C_prime": 3, "C11": 4, "C12": 5, "C44_0": 6, "C44": 7}
 
-#: physical bounds (value space) for L-BFGS-B, and the narrower box random starts are drawn from
-DEFAULT_BOUNDS = {
-    "A": (100.0, 2.0e4), "B": (10.0, 2000.0), "lam1": (1.5, 5.0), "lam2": (0.5, 3.0), "lam3": (0.0, 3.0),
-    "beta": (1e-7, 20.0), "n": (0.3, 30.0), "gamma": (1e-3, 1e3), "c": (0.1, 2.0e5), "d": (0.1, 200.0),
-    "costheta0": (-1.0, 1.0),
-}
+#: the box random starts are drawn from (the physical L-BFGS-B bounds are the config's fit.bounds)
 DEFAULT_START_BOUNDS = {
     "A": (1000.0, 6000.0), "B": (50.0, 400.0), "lam1": (2.2, 3.8), "lam2": (1.0, 2.0), "lam3": (0.0, 2.0),
     "beta": (1e-3, 2.0), "n": (0.5, 10.0), "gamma": (1.0, 1.0), "c": (1.0, 100.0), "d": (1.0, 20.0),
@@ -58,15 +53,16 @@ def from_u(name: str, u):
 class LossFunction:
     """eq. 13 as a function of the optimizer variables u (see module docstring).
 
-    targets: dict with the 8 keys of targets.json values; weights: per residual key (default 1);
-    free: names of the parameters to fit; base: the TersoffParams that supplies the fixed values.
+    targets: dict with the 8 keys of targets.json values; weights: one per residual key; free: names
+    of the parameters to fit; base: the TersoffParams that supplies the fixed values; bounds: the
+    physical (lower, upper) of each parameter. `msdem.fit.run.loss_spec` builds them from the config.
     """
 
     targets: dict
     base: TersoffParams
-    free: tuple = FREE_DEFAULT
-    weights: dict = dataclasses.field(default_factory=dict)
-    bounds: dict = dataclasses.field(default_factory=lambda: dict(DEFAULT_BOUNDS))
+    free: tuple
+    weights: dict
+    bounds: dict
 
     def __post_init__(self):
         import jax
@@ -95,7 +91,10 @@ class LossFunction:
         self.variables = tuple(free)
         self.a_star = float(self.targets["a0"])
         self.model = model_for(self.base.cutoff, self.a_star)
-        w = np.array([float(self.weights.get(k, 1.0)) for k in RESIDUAL_KEYS])
+        missing = [k for k in RESIDUAL_KEYS if k not in self.weights]
+        if missing:
+            raise InputError(f"fit.weights: no weight for {missing[0]!r} (one per {list(RESIDUAL_KEYS)})")
+        w = np.array([float(self.weights[k]) for k in RESIDUAL_KEYS])
         if w.sum() <= 0:
             raise InputError("fit.weights: at least one weight must be > 0")
         self.w = w

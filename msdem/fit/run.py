@@ -1,5 +1,5 @@
 """The fit stage: targets.json + the `fit` config block -> results/fit/{fit.json, candidates.nc,
-convergence.nc, convergence.png, best.tersoff, candidates/*.tersoff}."""
+convergence.nc, convergence.png, best_by_loss.tersoff, candidates/*.tersoff}."""
 
 from __future__ import annotations
 
@@ -11,25 +11,18 @@ from pathlib import Path
 import numpy as np
 
 from msdem.errors import InputError
-from msdem.fit.loss import (DEFAULT_BOUNDS, PROPERTY_KEYS7, RESIDUAL_KEYS, LossFunction, local_rank,
+from msdem.fit.loss import (PROPERTY_KEYS7, RESIDUAL_KEYS, LossFunction, local_rank,
                             structural_degeneracies)
 from msdem.io_utils import atomic_write_json, atomic_write_netcdf
 from msdem.tersoff.params import FREE_DEFAULT, LAMMPS_FIELDS, PAPER_TABLE2
 
 log = logging.getLogger(__name__)
 
-DEFAULT_FIT = {
-    "starts": 200, "seed": 0, "keep": 10, "max_iter": 200, "workers": 2, "distinct_tol": 0.05,
-    "exact_below": 1e-16, "free": list(FREE_DEFAULT), "fixed": {"R": 2.85, "D": 0.15, "m": 3.0, "gamma": 1.0},
-    "weights": {}, "bounds": {}, "compare": {"max_evaluations": 2000, "start": 0},
-}
-
-
 def fit_settings(config: dict) -> dict:
-    """The fit block with defaults filled in, checked for meaning (one-line errors naming the key)."""
-    fit = {**DEFAULT_FIT, **(config.get("fit") or {})}
-    fit["fixed"] = {**DEFAULT_FIT["fixed"], **(config.get("fit", {}) or {}).get("fixed", {})}
-    fit["compare"] = {**DEFAULT_FIT["compare"], **(config.get("fit", {}) or {}).get("compare", {})}
+    """The fit block with the schema's defaults filled in, checked for meaning (one-line errors naming the key)."""
+    from msdem.config import block_settings
+
+    fit = block_settings(config.get("fit"), "fit")
     both = [k for k in fit["free"] if k in fit["fixed"] and k != "gamma"]
     if both:
         raise InputError(f"fit.fixed.{both[0]}: '{both[0]}' is both fixed and in fit.free")
@@ -44,11 +37,9 @@ def fit_settings(config: dict) -> dict:
 
 def loss_spec(targets_values: dict, fit: dict) -> dict:
     """LossFunction keyword arguments (picklable, for worker processes)."""
-    fixed = {k: float(v) for k, v in fit["fixed"].items()}
-    if "gamma" in fit["free"] and "beta" in fit["free"]:
-        fixed.setdefault("gamma", 1.0)
+    fixed = {k: float(v) for k, v in fit["fixed"].items()}  # gamma among them: held when beta is fitted
     base = dataclasses.replace(PAPER_TABLE2, **fixed)
-    bounds = {**DEFAULT_BOUNDS, **{k: tuple(v) for k, v in fit["bounds"].items()}}
+    bounds = {k: tuple(v) for k, v in fit["bounds"].items()}
     return {"targets": targets_values, "base": base, "free": tuple(fit["free"]), "weights": dict(fit["weights"]),
             "bounds": bounds}
 
@@ -161,7 +152,7 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_f
         {"name": f"cand{i:02d}", "potential": f, "loss": kept[i]["loss"], "rms_rel_error": reports[i]["rms_rel_error"]}
         for i, f in enumerate(cand_files)])
     best.write_lammps(outdir / "best_by_loss.tersoff", f"msdem fit: best by loss ({kept[ib]['loss']:.3e}); "
-                      "results/fit/best.tersoff is the stability screen's choice among the candidates")
+                      "results/stability/best.tersoff is the stability screen's choice among the candidates")
     _write_candidates_nc(outdir / "candidates.nc", cand_params, kept, reports)
     _write_convergence(outdir, curves)
     result = {

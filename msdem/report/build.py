@@ -1,7 +1,9 @@
 """The comparison report: results/report/{report.md, summary.json, figures}.
 
 Every number comes from this run's files: targets.json, fit.json, `msdem properties` of the
-potential used, the DEM scene summaries and their netCDF series, the rule benchmarks.
+potential used, the DEM scene summaries (their bounds and theoretical wave speeds, as the scenes
+computed them) and their netCDF series, the rule benchmarks. Optional parts (stability screen,
+numerics, time against error) are read only when their file is given.
 """
 
 from __future__ import annotations
@@ -13,7 +15,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from msdem.errors import InputError
 from msdem.io_utils import atomic_write_json, atomic_write_text
+from msdem.units import NM_PER_M, NS_PER_S
 
 PROPS = ("Ec", "B", "C_prime", "C11", "C12", "C44_0", "C44")
 PARAMS = ("A", "B", "lam1", "lam2", "lam3", "beta", "n", "gamma", "c", "d", "costheta0", "R", "D")
@@ -75,18 +79,18 @@ def _fig_wave(name: str, summary: dict, nc, reference: float, outdir: Path) -> s
     ds = xr.open_dataset(nc)
     n = ds.sizes.get("frame", 0)
     fig, axes = plt.subplots(1, max(n, 1), figsize=(5 * max(n, 1), 3.5), squeeze=False)
-    x = ds["node_x"].values * 1e9 if n else None
+    x = ds["node_x"].values * NM_PER_M if n else None
     t_first = summary["arrival_s"][0] - summary["probe_x_m"][0] / summary["measured_m_s"]
     for k in range(n):
         ax = axes[0, k]
         t = float(ds["frame_time"].values[k])
         ax.plot(x, ds["frame_velocity"].values[k], ".", ms=2, alpha=0.5)
-        ax.axvline((t - t_first) * reference * 1e9, color="r", label=f"reference {reference:.0f} m/s")
-        ax.axvline((t - t_first) * summary["theory_m_s"][summary["kind"]] * 1e9, color="k", ls="--",
+        ax.axvline((t - t_first) * reference * NM_PER_M, color="r", label=f"reference {reference:.0f} m/s")
+        ax.axvline((t - t_first) * summary["theory_m_s"][summary["kind"]] * NM_PER_M, color="k", ls="--",
                    label=f"theory {summary['theory_m_s'][summary['kind']]:.0f} m/s")
         ax.set_xlabel("x (nm)")
         ax.set_ylabel("velocity (m/s)")
-        ax.set_title(f"{name}: t = {t * 1e9:.3f} ns")
+        ax.set_title(f"{name}: t = {t * NS_PER_S:.3f} ns")
         ax.legend(fontsize=7)
     ds.close()
     fig.tight_layout()
@@ -109,8 +113,6 @@ def _rule_times(bench_dir) -> dict:
 def build_report(targets_path, fit_path, properties_path, reference_path, scene_dirs, outdir,
                  bench_dir="results/benchmarks/rules", convergence_png=None, stability_md=None,
                  numerics_json=None, time_vs_error_json=None) -> dict:
-    from msdem.scenes.core import hill_average, wave_speeds
-
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     targets = _load(targets_path)["values"]
@@ -119,14 +121,18 @@ def build_report(targets_path, fit_path, properties_path, reference_path, scene_
     ref = yaml.safe_load(Path(reference_path).read_text())
     macro = ref["macroscale"]
     paper_calc = ref["paper_calculated"]["values"]
-    bounds = hill_average(props["C11"], props["C12"], props["C44"])
     scenes = {}
     for d in scene_dirs:
         s = _load(Path(d) / "summary.json")
         scenes[s["scene"]] = (s, Path(d) / f"{s['scene']}.nc")
-    density = next(iter(scenes.values()))[0]["density_kg_m3"] if scenes else None
+    if not scenes:
+        raise InputError("--scenes: no scene folder given (the report's macroscale part needs at least one)")
+    first = next(iter(scenes.values()))[0]  # the scenes share the potential: its bounds and wave speeds
+    for name, (s, _) in scenes.items():
+        if s["bounds"] != first["bounds"] or s["theory_bounds_m_s"] != first["theory_bounds_m_s"]:
+            raise InputError(f"{name}: its bounds differ from {first['scene']}'s (scenes of different potentials)")
+    bounds, theory, density = first["bounds"], first["theory_bounds_m_s"], first["density_kg_m3"]
     hill = bounds["hill"]
-    theory = {name: wave_speeds(b["B_GPa"], b["G_GPa"], b["E_GPa"], density) for name, b in bounds.items()} if density else {}
     tension = [{"name": n, "elements": s["elements"], "E_GPa": s["E_GPa"], "nu": s["nu"], "wall_s": s["wall_s"]}
                for n, (s, _) in scenes.items() if s["kind"] == "tension"]
     waves = {}
@@ -142,7 +148,7 @@ def build_report(targets_path, fit_path, properties_path, reference_path, scene_
     for n, (s, nc) in scenes.items():
         if s["kind"] != "tension":
             figures.append(_fig_wave(n, s, nc, macro["sound_speed_m_s"][s["kind"]]["value"], outdir))
-    if convergence_png and Path(convergence_png).exists():
+    if convergence_png:
         (outdir / "convergence.png").write_bytes(Path(convergence_png).read_bytes())
         figures.append("convergence.png")
     summary = {
@@ -166,10 +172,10 @@ def build_report(targets_path, fit_path, properties_path, reference_path, scene_
 
 def _extras(stability_md, numerics_json, time_vs_error_json) -> str:
     ln = []
-    if stability_md and Path(stability_md).exists():
+    if stability_md:
         body = Path(stability_md).read_text().split("\n", 1)[1]
         ln += ["", "## Stability screen (LAMMPS, phonopy, transferability)", body.replace("\n## ", "\n### ")]
-    if numerics_json and Path(numerics_json).exists():
+    if numerics_json:
         st = _load(numerics_json)
         ln += ["", "## Numerical stability stress tests", "", "| dt / dt_CFL | outcome |", "|---|---|"]
         for r in st["cfl_sweep"]:
@@ -184,7 +190,7 @@ def _extras(stability_md, numerics_json, time_vs_error_json) -> str:
                f"- large strain ([100] uniaxial strain of one sample): softening limit at strain "
                f"{ls['softening_limit_strain']:.2f}, stress {ls['softening_limit_stress_GPa']:.1f} GPa; "
                f"{ls['unconverged_relaxations']} relaxations not converged; {ls['behaviour']}"]
-    if time_vs_error_json and Path(time_vs_error_json).exists():
+    if time_vs_error_json:
         tv = _load(time_vs_error_json)
         ln += ["", "## Run time against error (benchmarks/time_vs_error.py)", "",
                "| mode | wall (s) | speed-up | E | ν | plate | rod | shear |", "|---|---|---|---|---|---|---|---|"]

@@ -18,7 +18,10 @@ def register(sub) -> None:
     p.add_argument("--outdir", required=True)
     p.add_argument("--seed", type=int, default=None, help="orientation seed (default dem.seed)")
     p.add_argument("--threads", type=int, default=None)
-    p.add_argument("--checkpoint-every", type=int, default=0, help="write outdir/checkpoint.pkl every N macro steps")
+    p.add_argument("--properties", default=None, help="the potential's `msdem properties --output` JSON "
+                   "(a0, C11, C12, C44; without it they are computed here, with JAX)")
+    p.add_argument("--checkpoint-every", type=int, default=None,
+                   help="write outdir/checkpoint.pkl every N macro steps (default: the config's dem.checkpoint_every)")
     p.add_argument("--resume", action="store_true", help="continue from outdir/checkpoint.pkl if it matches this run")
     p.add_argument("--vtu", action="store_true", help="waves: also write VTU snapshots (outdir/vtu/) for ParaView")
     p.add_argument("--mpi", choices=("auto", "on", "off"), default="auto",
@@ -39,7 +42,7 @@ def _cmd(args) -> int:
         logging.getLogger("msdem").setLevel(logging.WARNING)
     try:
         res = run_scene(config, args.scene, args.potential, args.outdir, args.seed,
-                        args.checkpoint_every, args.resume, args.vtu, comm)
+                        args.checkpoint_every, args.resume, args.vtu, comm, properties=args.properties)
     except BaseException as exc:
         if comm.size > 1:  # one failing rank must not leave the others waiting in a collective
             if isinstance(exc, (InputError, OSError)):

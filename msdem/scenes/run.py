@@ -13,32 +13,32 @@ from msdem.io_utils import atomic_write_json, atomic_write_netcdf
 
 log = logging.getLogger(__name__)
 
-DEFAULT_DEM = {
-    "seed": 1, "dt_safety": 0.5, "backend": "cpu",
-    "sample": {"cells": 2, "fmax_eV_A": 1e-4, "skin_A": 0.5},
-    "coupling": {"mode": "full", "tol": 1e-4},
-}
-SCENE_KINDS = ("tension", "plate", "rod", "shear")
 
 
 def dem_settings(config: dict) -> dict:
-    dem = {**DEFAULT_DEM, **(config.get("dem") or {})}
-    dem["sample"] = {**DEFAULT_DEM["sample"], **(config.get("dem") or {}).get("sample", {})}
-    dem["coupling"] = {**DEFAULT_DEM["coupling"], **(config.get("dem") or {}).get("coupling", {})}
-    scenes = dem.get("scenes") or {}
-    for name, sc in scenes.items():
-        if sc.get("kind") not in SCENE_KINDS:
-            raise InputError(f"dem.scenes.{name}.kind: {sc.get('kind')!r} is not one of {list(SCENE_KINDS)}")
-        if any(int(c) < 1 for c in sc.get("cells", [1])) or any(float(s) <= 0 for s in sc.get("size_nm", [1])):
-            raise InputError(f"dem.scenes.{name}: cells and size_nm must be positive")
-    if not 0 < dem["dt_safety"] < 1:
-        raise InputError(f"dem.dt_safety: {dem['dt_safety']} must lie in (0, 1) (a fraction of the CFL limit)")
-    return dem
+    """The config's `dem` block, validated, every absent key (scene entries included) at its schema default."""
+    from msdem.config import block_settings
+
+    return block_settings(config.get("dem"), "dem")
 
 
-def build_sample_law(params, n_elements: int, dem: dict, seed: int, cubic_gpa, comm=None):
+def scene_constants(properties) -> dict:
+    """a0 (Å), C11, C12, C44 (GPa) of the potential from `msdem properties --output` JSON (a path or
+    its dict); the pipeline passes results/properties/best.json, so a scene imports no JAX."""
+    from msdem.config import load_json
+
+    props = load_json(properties, "properties JSON") if not isinstance(properties, dict) else properties
+    missing = [k for k in ("a0", "C11", "C12", "C44") if not isinstance(props.get(k), (int, float))]
+    if missing:
+        raise InputError(f"{properties if not isinstance(properties, dict) else 'properties'}: "
+                         f"no number for {missing[0]!r} (expected the JSON of `msdem properties --output`)")
+    return {k: float(props[k]) for k in ("a0", "C11", "C12", "C44")}
+
+
+def build_sample_law(params, n_elements: int, dem: dict, seed: int, cubic_gpa, comm=None, a_A=None):
     """The elements' samples (this rank's share of them when distributed: the orientations are drawn
-    for all elements from one stream, so a distributed run has the serial run's samples)."""
+    for all elements from one stream, so a distributed run has the serial run's samples); `a_A` the
+    potential's a0 (None: searched for by the sample back end)."""
     from msdem.crystal import random_rotation
     from msdem.dem.coupling import SampleLaw
     from msdem.dem.parallel import SerialComm
@@ -47,8 +47,8 @@ def build_sample_law(params, n_elements: int, dem: dict, seed: int, cubic_gpa, c
     rng = np.random.default_rng(seed)
     rotations = np.array([random_rotation(rng) for _ in range(n_elements)])[comm.owned(n_elements)]
     s = dem["sample"]
-    kwargs = dict(n_cells=int(s["cells"]), fmax_eV_A=float(s["fmax_eV_A"]), skin_A=float(s["skin_A"]))
-    if dem.get("backend", "cpu") == "cuda":
+    kwargs = dict(n_cells=int(s["cells"]), a_A=a_A, fmax_eV_A=float(s["fmax_eV_A"]), skin_A=float(s["skin_A"]))
+    if dem["backend"] == "cuda":
         from msdem.sample.cuda import CudaSampleBatch
 
         if comm.size > 1:  # one rank per GPU: the node-local rank picks its device
@@ -67,33 +67,42 @@ def build_sample_law(params, n_elements: int, dem: dict, seed: int, cubic_gpa, c
 
 
 def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None = None,
-              checkpoint_every: int = 0, resume: bool = False, vtu: bool = False, comm=None) -> dict:
+              checkpoint_every: int | None = None, resume: bool = False, vtu: bool = False, comm=None,
+              properties=None) -> dict:
     """Run one scene; with `comm` (msdem.dem.parallel) the elements are split over the ranks and
-    only rank 0 writes the outputs."""
+    only rank 0 writes the outputs. `properties`: the potential's `msdem properties` JSON (path or
+    dict; the pipeline's results/properties/best.json); None computes them here (imports JAX).
+    `checkpoint_every` None: the config's dem.checkpoint_every."""
     from msdem.dem.parallel import SerialComm
-
-    from msdem.properties import diamond_properties
     from msdem.scenes.core import hill_average, run_tension, run_wave, wave_speeds
     from msdem.tersoff.params import TersoffParams
 
     comm = comm or SerialComm()
     dem = dem_settings(config)
-    if scene not in (dem.get("scenes") or {}):
-        raise InputError(f"dem.scenes: unknown scene {scene!r}; configured: {sorted(dem.get('scenes') or {})}")
+    if scene not in dem["scenes"]:
+        raise InputError(f"dem.scenes: unknown scene {scene!r}; configured: {sorted(dem['scenes'])}")
     sc = dem["scenes"][scene]
+    if checkpoint_every is None:
+        checkpoint_every = dem["checkpoint_every"]
     params = TersoffParams.from_lammps(potential)
-    props = diamond_properties(params)
+    if properties is None:
+        from msdem.properties import diamond_properties
+
+        properties = diamond_properties(params)
+    props = scene_constants(properties)
     cubic = (props["C11"], props["C12"], props["C44"])
     bounds = hill_average(*cubic)
     cells = tuple(int(c) for c in sc["cells"])
     n_elements = 6 * int(np.prod(cells))
     if seed is None:  # every scene its own orientations (the paper randomizes each experiment independently)
-        seed = int(sc.get("seed", dem["seed"] + list(dem["scenes"]).index(scene)))
+        seed = int(sc["seed"]) if sc["seed"] is not None else dem["seed"] + list(dem["scenes"]).index(scene)
     t0 = time.perf_counter()
-    law = build_sample_law(params, n_elements, dem, seed, cubic, comm)
+    law = build_sample_law(params, n_elements, dem, seed, cubic, comm, a_A=props["a0"])
     setup_s = time.perf_counter() - t0
     hill = bounds["hill"]
-    theory = wave_speeds(hill["B_GPa"], hill["G_GPa"], hill["E_GPa"], law.density_kg_m3)
+    theory_bounds = {name: wave_speeds(b["B_GPa"], b["G_GPa"], b["E_GPa"], law.density_kg_m3)
+                     for name, b in bounds.items()}
+    theory = theory_bounds["hill"]
     kind = sc["kind"]
     from msdem.dem.checkpoint import Checkpointer, fingerprint
 
@@ -104,20 +113,21 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
             if checkpoint_every or resume else None)
     common = {"dt_safety": dem["dt_safety"], "checkpoint": ckpt, "comm": comm}
     if kind == "tension":
-        res = run_tension(law, cells, sc["size_nm"], strain_max=sc.get("strain_max", 1e-3),
-                          increments=sc.get("increments", 5), deform_steps=sc.get("deform_steps", 2),
-                          stabilize_steps=sc.get("stabilize_steps", 30), damping=sc.get("damping", 0.05), **common)
+        res = run_tension(law, cells, sc["size_nm"], strain_max=sc["strain_max"], increments=sc["increments"],
+                          deform_steps=sc["deform_steps"], stabilize_steps=sc["stabilize_steps"],
+                          damping=sc["damping"], **common)
     else:
-        res = run_wave(law, kind, cells, sc["size_nm"], velocity_m_s=sc.get("velocity_m_s", 1.0),
-                       travel_fraction=sc.get("travel_fraction", 0.75), ramp_elements=sc.get("ramp_elements", 12.0),
+        res = run_wave(law, kind, cells, sc["size_nm"], velocity_m_s=sc["velocity_m_s"],
+                       travel_fraction=sc["travel_fraction"], ramp_elements=sc["ramp_elements"],
                        expected_speed_m_s=theory[kind], vtu_dir=(outdir / "vtu") if vtu else None, **common)
     counts = comm.sum(np.array([law.relaxations, law.unconverged.sum(), (law.unconverged > 0).sum()],
                                dtype=float)).astype(int)
     per_rank = comm.gather_rows(np.array([law.batch.total_steps * law.batch.n_atoms]))  # load balance
     summary = {
         "scene": scene, "kind": kind, "elements": res["elements"], "seed": seed, "potential": str(potential),
-        "coupling": dem["coupling"], "sample": dem["sample"], "backend": dem.get("backend", "cpu"),
-        "density_kg_m3": law.density_kg_m3, "bounds": bounds, "theory_m_s": theory,
+        "coupling": dem["coupling"], "sample": dem["sample"], "backend": dem["backend"],
+        "a0_A": props["a0"], "density_kg_m3": law.density_kg_m3, "bounds": bounds, "theory_m_s": theory,
+        "theory_bounds_m_s": theory_bounds,
         "relaxations": int(counts[0]), "unconverged_relaxations": int(counts[1]),
         "unconverged_elements": int(counts[2]), "atom_steps": int(per_rank.sum()), "mpi_ranks": comm.size,
         "atom_steps_per_rank": [int(x) for x in per_rank],

@@ -1,193 +1,273 @@
 $schema: "https://json-schema.org/draft/2020-12/schema"
 title: msdem workflow configuration (config/config.yaml)
+description: >-
+  Every key has a description and a default here (the one home of the defaults): a config file
+  gives only what it changes. msdem.config.load_config and the Snakefile's validate(config, schema)
+  fill the defaults in the same way; results/config/effective.yaml is the filled config every
+  stage reads. config/README.md is generated from this file (`msdem config-docs`).
 type: object
 additionalProperties: false
-required: [reference, targets, potential]
 properties:
   reference:
     type: string
-    description: YAML file of reference data with sources (config/reference/silicon.yaml)
+    default: config/reference/silicon.yaml
+    description: YAML file of the reference data (the fit targets of the paper's Table 1 and the macroscale references), with sources
   potential:
     type: string
-    description: .tersoff file whose properties are reported (the paper's Table 2 set by default)
+    default: config/potentials/paper_table2.tersoff
+    description: LAMMPS .tersoff file reported beside the fitted potential and screened with the candidates (the paper's Table 2 set)
   targets:
     type: object
     additionalProperties: false
-    required: [source]
+    default: {}
+    description: the properties the fit must match
     properties:
       source:
         enum: [tabulated, pyscf]
-        description: tabulated = the reference file's targets (the paper's Table 1); pyscf = periodic DFT
+        default: tabulated
+        description: tabulated = the reference file's targets (the paper's Table 1); pyscf = computed by periodic DFT (targets.pyscf)
       pyscf:
         type: object
         additionalProperties: false
-        description: >-
-          settings of the periodic-DFT targets (source pyscf), all optional; defaults in
-          msdem/targets/pyscf_dft.py (LDA, gth-dzvp, gth-pade, 3x3x3 k, ecut 40 Ha)
+        default: {}
+        description: settings of the periodic-DFT targets (used with source pyscf)
+        if: {required: [mesh], properties: {mesh: {type: array}}}
+        then:
+          properties:
+            ecut: {default: null}
         properties:
           xc:
             type: string
-            description: PySCF/libxc LDA or GGA functional, e.g. 'lda,vwn' (default) or 'pbe'
+            default: lda,vwn
+            description: PySCF/libxc LDA or GGA functional, e.g. 'lda,vwn' or 'pbe'
           basis:
             type: string
-            description: GTH basis set for Si, e.g. gth-szv, gth-dzvp (default), gth-tzvp
+            default: gth-dzvp
+            description: GTH basis set for Si, e.g. gth-szv, gth-dzvp, gth-tzvp
           pseudo:
-            type: string
-            description: GTH pseudopotential (default gth-pade for LDA, gth-pbe for PBE)
+            type: [string, "null"]
+            default: null
+            description: GTH pseudopotential; null = gth-pade for LDA, gth-pbe for PBE
           kmesh:
             type: array
             items: {type: integer, minimum: 1}
             minItems: 3
             maxItems: 3
+            default: [3, 3, 3]
             description: Γ-centred Monkhorst–Pack k-mesh of the primitive cell
           ecut:
-            type: number
+            type: [number, "null"]
             exclusiveMinimum: 0
-            description: kinetic-energy cutoff of the FFT grid in Hartree (fixes the mesh at the a_guess cell)
+            default: 40.0
+            description: >-
+              kinetic-energy cutoff of the FFT grid in Hartree (fixes the mesh at the a_guess cell;
+              23^3 at 5.43 Å); null when a mesh is given (give ecut or mesh, not both)
           mesh:
-            type: array
+            type: [array, "null"]
             items: {type: integer, minimum: 1}
             minItems: 3
             maxItems: 3
-            description: FFT mesh of the primitive cell (instead of ecut)
+            default: null
+            description: FFT mesh of the primitive cell (instead of ecut); null = from ecut
           conv_tol:
             type: number
             exclusiveMinimum: 0
+            default: 1.0e-9
             description: SCF energy tolerance in Hartree
           a_guess:
             type: number
             exclusiveMinimum: 0
+            default: 5.43
             description: lattice constant (Å) at the centre of the first E–V scan
           n_volumes:
             type: integer
             minimum: 5
+            default: 7
             description: volumes on the E–V curve (Birch–Murnaghan fit)
           max_volume_strain:
             type: number
             exclusiveMinimum: 0
             maximum: 0.2
+            default: 0.06
             description: the E–V volumes span Ω·(1 ± this)
           n_strains:
             type: integer
             minimum: 1
+            default: 2
             description: strains on each side of zero for C′, C44⁰ and C44
           max_strain:
             type: number
             exclusiveMinimum: 0
             maximum: 0.1
+            default: 0.02
             description: largest |δ| and |γ| of the strain–energy curves
           symmetry:
             type: boolean
+            default: true
             description: >-
               take the negative strains as symmetry images of the positive ones (x↔y mirror for C′,
-              two-fold axis along x for the shear), halving the strain SCFs (default true)
+              two-fold axis along x for the shear), halving the strain SCFs
           convergence:
-            type: object
+            type: [object, "null"]
             additionalProperties: false
             minProperties: 1
-            description: a second setting, run the same way and reported beside the primary one
+            default: null
+            description: >-
+              a second setting, run the same way and reported beside the primary one; its keys
+              default to the primary setting's; null = none
             properties:
-              basis: {type: string}
+              basis: {type: string, description: basis set of the second setting}
               kmesh:
                 type: array
                 items: {type: integer, minimum: 1}
                 minItems: 3
                 maxItems: 3
-              ecut: {type: number, exclusiveMinimum: 0}
+                description: k-mesh of the second setting
+              ecut: {type: number, exclusiveMinimum: 0, description: cutoff (Hartree) of the second setting}
               mesh:
                 type: array
                 items: {type: integer, minimum: 1}
                 minItems: 3
                 maxItems: 3
+                description: FFT mesh of the second setting (instead of ecut)
   threads:
     type: integer
     minimum: 1
+    default: 2
     description: threads per heavy job (passed on to numba)
   fit_chunks:
     type: integer
     minimum: 1
-    description: "blocks the fit's starts are split into, each its own job (rule fit_starts; >1 on a cluster); the fit's result does not change"
+    default: 1
+    description: >-
+      blocks the fit's starts are split into, each its own job (rule fit_starts; >1 on a cluster);
+      the fit's result does not change (kept out of the effective config)
   fit:
     type: object
     additionalProperties: false
-    description: the Tersoff fit (eq. 13); defaults in msdem/fit/run.py DEFAULT_FIT
+    default: {}
+    description: the Tersoff fit (eq. 13)
     properties:
-      starts: {type: integer, minimum: 1, description: random L-BFGS-B starts}
-      seed: {type: integer, minimum: 0}
-      keep: {type: integer, minimum: 1, description: k best distinct candidates kept}
-      max_iter: {type: integer, minimum: 1, description: L-BFGS-B iterations of the first stage}
-      workers: {type: integer, minimum: 1, description: processes sharing the starts}
-      distinct_tol: {type: number, exclusiveMinimum: 0}
-      exact_below: {type: number, exclusiveMinimum: 0, description: loss below which a fit counts as exact}
+      starts: {type: integer, minimum: 1, default: 200, description: random L-BFGS-B starts (seeded)}
+      seed: {type: integer, minimum: 0, default: 0, description: seed of the random starts}
+      keep: {type: integer, minimum: 1, default: 10, description: k best distinct candidates kept (handed to the stability screen)}
+      max_iter: {type: integer, minimum: 1, default: 200, description: L-BFGS-B iterations of the first stage}
+      workers: {type: integer, minimum: 1, default: 2, description: processes sharing the starts}
+      distinct_tol: {type: number, exclusiveMinimum: 0, default: 0.05, description: two candidates are distinct when their optimizer variables differ by more than this}
+      exact_below: {type: number, exclusiveMinimum: 0, default: 1.0e-16, description: loss below which a fit counts as exact}
       free:
         type: array
         minItems: 1
         uniqueItems: true
         items: {enum: [A, B, lam1, lam2, lam3, beta, n, gamma, c, d, costheta0]}
+        default: [A, B, lam1, lam2, lam3, beta, n, gamma, c, d, costheta0]
+        description: the fitted parameters (with beta and gamma both free, gamma is held at fit.fixed.gamma, since only βγ enters)
       fixed:
         type: object
         additionalProperties: {type: number}
+        default: {}
+        description: values of parameters that are not fitted (any LAMMPS Tersoff field); the others start from the paper's Table 2 set
+        properties:
+          R: {type: number, default: 2.85, description: cutoff centre R (Å)}
+          D: {type: number, default: 0.15, description: cutoff half-width D (Å)}
+          m: {type: number, default: 3.0, description: LAMMPS exponent m}
+          gamma: {type: number, default: 1.0, description: γ (held when β is fitted)}
       weights:
         type: object
         additionalProperties: false
-        patternProperties:
-          "^(Ec|grad|B|C_prime|C11|C12|C44_0|C44)$": {type: number, minimum: 0}
+        default: {}
+        description: weight of each residual of the loss (eq. 13)
+        properties:
+          Ec: {type: number, minimum: 0, default: 1.0, description: weight of the cohesive energy}
+          grad: {type: number, minimum: 0, default: 1.0, description: weight of (dE/da at a*)², the zero-stress condition}
+          B: {type: number, minimum: 0, default: 1.0, description: weight of the bulk modulus}
+          C_prime: {type: number, minimum: 0, default: 1.0, description: weight of C′}
+          C11: {type: number, minimum: 0, default: 1.0, description: weight of C11}
+          C12: {type: number, minimum: 0, default: 1.0, description: weight of C12}
+          C44_0: {type: number, minimum: 0, default: 1.0, description: weight of the unrelaxed C44⁰}
+          C44: {type: number, minimum: 0, default: 1.0, description: weight of C44}
       bounds:
         type: object
-        additionalProperties: {type: array, items: {type: number}, minItems: 2, maxItems: 2}
+        additionalProperties: false
+        default: {}
+        description: "physical L-BFGS-B bounds [lower, upper] of each parameter (value space)"
+        properties:
+          A: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [100.0, 2.0e+4], description: bounds of A (eV)}
+          B: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [10.0, 2000.0], description: bounds of B (eV)}
+          lam1: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [1.5, 5.0], description: bounds of λ1 (1/Å)}
+          lam2: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [0.5, 3.0], description: bounds of λ2 (1/Å)}
+          lam3: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [0.0, 3.0], description: bounds of λ3 (1/Å)}
+          beta: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [1.0e-7, 20.0], description: bounds of β}
+          n: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [0.3, 30.0], description: bounds of n}
+          gamma: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [1.0e-3, 1.0e+3], description: bounds of γ}
+          c: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [0.1, 2.0e+5], description: bounds of c}
+          d: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [0.1, 200.0], description: bounds of d}
+          costheta0: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [-1.0, 1.0], description: bounds of cos θ0}
       compare:
         type: object
         additionalProperties: false
+        default: {}
+        description: the optimizer comparison of Fig. 2 (convergence.png)
         properties:
-          max_evaluations: {type: integer, minimum: 10}
-          start: {type: integer, minimum: 0}
+          max_evaluations: {type: integer, minimum: 10, default: 2000, description: loss evaluations of each optimizer}
+          start: {type: integer, minimum: 0, default: 0, description: index of the random start the optimizers share}
   dem:
     type: object
     additionalProperties: false
-    description: coupled discrete elements (defaults in msdem/scenes/run.py DEFAULT_DEM)
+    default: {}
+    description: coupled discrete elements (tetrahedra, each with an atomic sample at its centre)
     properties:
-      seed: {type: integer, minimum: 0, description: seed of the random lattice orientations}
-      dt_safety: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, description: macro time step as a fraction of the CFL limit}
-      backend: {enum: [cpu, cuda]}
+      seed: {type: integer, minimum: 0, default: 1, description: seed of the random lattice orientations (each element is a grain)}
+      dt_safety: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5, description: macro time step as a fraction of the CFL limit}
+      backend: {enum: [cpu, cuda], default: cpu, description: where the atomic samples are relaxed (cuda needs numba.cuda and a GPU)}
+      checkpoint_every: {type: integer, minimum: 0, default: 20, description: "write results/dem/<scene>/checkpoint.pkl every N macro steps (0 = never); a rerun resumes from it"}
       sample:
         type: object
         additionalProperties: false
+        default: {}
+        description: the atomic sample of each element
         properties:
-          cells: {type: integer, minimum: 1, maximum: 3, description: n for n x n x n cubic cells (8 n^3 atoms)}
-          fmax_eV_A: {type: number, exclusiveMinimum: 0}
-          skin_A: {type: number, exclusiveMinimum: 0}
+          cells: {type: integer, minimum: 1, maximum: 3, default: 2, description: n for n x n x n cubic cells (8 n^3 atoms)}
+          fmax_eV_A: {type: number, exclusiveMinimum: 0, default: 1.0e-4, description: FIRE relaxation stops at this largest force (eV/Å)}
+          skin_A: {type: number, exclusiveMinimum: 0, default: 0.5, description: neighbour-list skin (Å)}
       coupling:
         type: object
         additionalProperties: false
+        default: {}
+        description: how often the samples are relaxed
         properties:
-          mode: {enum: [full, adaptive, tangent]}
-          tol: {type: number, exclusiveMinimum: 0}
+          mode: {enum: [full, adaptive, tangent], default: full, description: "full = relax every sample at every step; adaptive = only where the deformation moved by more than tol; tangent = linear response around the last relaxed state"}
+          tol: {type: number, exclusiveMinimum: 0, default: 1.0e-4, description: deformation change that triggers a new relaxation (adaptive, tangent)}
       scenes:
         type: object
+        default: {}
+        description: "the scenes to run, by name: results/dem/<name>/ (kind, cells and size_nm are required; the other keys apply to tension or to the waves)"
         additionalProperties:
           type: object
           additionalProperties: false
           required: [kind, cells, size_nm]
           properties:
-            kind: {enum: [tension, plate, rod, shear]}
-            cells: {type: array, items: {type: integer, minimum: 1}, minItems: 3, maxItems: 3}
-            size_nm: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 3, maxItems: 3}
-            strain_max: {type: number, exclusiveMinimum: 0}
-            increments: {type: integer, minimum: 2}
-            deform_steps: {type: integer, minimum: 1}
-            stabilize_steps: {type: integer, minimum: 0}
-            damping: {type: number, minimum: 0, exclusiveMaximum: 1}
-            velocity_m_s: {type: number, exclusiveMinimum: 0}
-            travel_fraction: {type: number, exclusiveMinimum: 0, maximum: 1}
-            ramp_elements: {type: number, exclusiveMinimum: 0}
-            seed: {type: integer, minimum: 0, description: "orientation seed (default dem.seed + the scene's index)"}
+            kind: {enum: [tension, plate, rod, shear], description: "tension (quasi-static, E and ν) or a wave: plate (longitudinal), rod, shear"}
+            cells: {type: array, items: {type: integer, minimum: 1}, minItems: 3, maxItems: 3, description: "mesh cells along x, y, z (6 tetrahedra each)"}
+            size_nm: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 3, maxItems: 3, description: box size along x, y, z (nm)}
+            strain_max: {type: number, exclusiveMinimum: 0, default: 1.0e-3, description: "tension: largest applied engineering strain"}
+            increments: {type: integer, minimum: 2, default: 5, description: "tension: strain increments up to strain_max"}
+            deform_steps: {type: integer, minimum: 1, default: 2, description: "tension: macro steps applying each increment"}
+            stabilize_steps: {type: integer, minimum: 0, default: 30, description: "tension: damped macro steps after each increment"}
+            damping: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.05, description: "tension: velocity damping per macro step"}
+            velocity_m_s: {type: number, exclusiveMinimum: 0, default: 1.0, description: "waves: drive velocity at x = 0 (m/s)"}
+            travel_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.75, description: "waves: run until the front has crossed this fraction of the box"}
+            ramp_elements: {type: number, exclusiveMinimum: 0, default: 12.0, description: "waves: the drive ramps up over the time the front takes to cross this many elements"}
+            seed: {type: [integer, "null"], minimum: 0, default: null, description: "orientation seed; null = dem.seed + the scene's index in dem.scenes"}
   stability:
     type: object
     additionalProperties: false
+    default: {}
     description: LAMMPS stability screen of the best fit candidates (plus the paper's set)
     properties:
-      candidates: {type: integer, minimum: 1, description: k best distinct candidates screened}
-      steps: {type: integer, minimum: 1, description: MD steps of 1 fs (10000 = 10 ps)}
-      temperature: {type: number, minimum: 0, description: initial temperature, K}
-      seed: {type: integer, minimum: 0}
-      loss_tolerance_abs: {type: number, minimum: 0, description: eligible if loss <= best stable loss + this}
+      candidates: {type: integer, minimum: 1, default: 5, description: k best distinct fit candidates screened}
+      steps: {type: integer, minimum: 1, default: 10000, description: "MD steps of 1 fs (10000 = 10 ps), NVE, 4x4x4 cells, each boundary condition"}
+      temperature: {type: number, minimum: 0, default: 300.0, description: initial temperature (K)}
+      seed: {type: integer, minimum: 0, default: 1, description: seed of the initial velocities}
+      loss_tolerance: {type: number, minimum: 0, default: 0.0, description: "eligible if loss <= best stable loss · (1 + this)"}
+      loss_tolerance_abs: {type: number, minimum: 0, default: 1.0e-10, description: "and eligible if loss <= best stable loss + this (exact fits, loss ~1e-25, are interchangeable by loss: transferability decides)"}

@@ -36,6 +36,15 @@ from pathlib import Path
 SCHEMA_VERSION = 1
 PASSED, FAILED, UNSTABLE = "passed", "failed", "unstable"
 
+#: the MD boundary conditions of the screen: name -> periodic flags (x, y, z)
+BOUNDARY_CONDITIONS = {
+    "xyz": (True, True, True),
+    "xy": (True, True, False),
+    "x": (True, False, False),
+    "none": (False, False, False),
+}
+BCS = tuple(BOUNDARY_CONDITIONS)
+
 
 def params_dict(params) -> dict:
     """The 14 numbers of a TersoffParams plus its element, for the JSON records."""
@@ -94,42 +103,6 @@ def sanitize(obj):
     if isinstance(obj, (list, tuple)):
         return [sanitize(v) for v in obj]
     return _jsonable(obj)
-
-
-def diamond_a0(params, a_lo_A: float = 3.5, a_hi_A: float = 8.0) -> float:
-    """Equilibrium lattice constant (Å) of cubic diamond for `params`, from the numba kernel.
-
-    The energy per atom of the 2-atom primitive cell is scanned on a grid; the minimum is then
-    polished as the root of dE/da = tr(W)/a (W the kernel's virial), so a0 is exact to ~1e-12 Å
-    and agrees with `msdem.properties.equilibrium_lattice_constant` without its JAX compile.
-    Raises InputError when the scan has no interior minimum.
-    """
-    import numpy as np
-    from scipy.optimize import brentq
-
-    from msdem.errors import InputError
-    from msdem.properties import PRIM_CELL, PRIM_SITES
-    from msdem.tersoff.kernel import TersoffNumba
-
-    engine = TersoffNumba(params)
-
-    def energy(a):
-        return engine.compute(a * PRIM_SITES, a * PRIM_CELL)[0] / 2.0
-
-    def dE_da(a):
-        return float(np.trace(engine.compute(a * PRIM_SITES, a * PRIM_CELL)[2])) / (2.0 * a)
-
-    grid = np.linspace(a_lo_A, a_hi_A, 91)
-    energies = np.array([energy(a) for a in grid])
-    k = int(np.nanargmin(energies)) if np.any(np.isfinite(energies)) else 0
-    if k in (0, len(grid) - 1) or not np.isfinite(energies[k]) or energies[k] >= 0.0:
-        raise InputError(f"no bound diamond energy minimum between {a_lo_A} and {a_hi_A} Å for this parameter set")
-    lo, hi = grid[k - 1], grid[k + 1]
-    if dE_da(lo) < 0.0 < dE_da(hi):
-        return float(brentq(dE_da, lo, hi, xtol=1e-13, rtol=1e-15))
-    from scipy.optimize import minimize_scalar
-
-    return float(minimize_scalar(energy, bounds=(lo, hi), method="bounded", options={"xatol": 1e-10}).x)
 
 
 def load_params(potential, element: str | None = None):

@@ -10,6 +10,8 @@
           [--no-born] [--bands-netcdf bands.nc]
     msdem transferability POTENTIAL --output tr.json [--name NAME] [--element EL]
           [--reference config/reference/silicon_transferability.yaml] [--require-positive-vacancy]
+    msdem stability-candidates --config effective.yaml --fit-candidates candidates.json --fit fit.json
+          --output cands.json
     msdem stability-select --candidates cands.json --runs DIR_OR_FILE [DIR_OR_FILE ...]
           --output-potential best.tersoff --summary summary.json [--summary-md summary.md]
           [--loss-tolerance 0.10] [--loss-tolerance-abs 0.0]
@@ -120,6 +122,18 @@ def cmd_select(args) -> int:
     return 0
 
 
+def cmd_candidates(args) -> int:
+    from msdem.config import load_config, load_json
+    from msdem.io_utils import atomic_write_json
+
+    config = load_config(args.config)
+    cands = load_json(args.fit_candidates, "fit candidates")[: config["stability"]["candidates"]]
+    paper_loss = load_json(args.fit, "fit.json")["paper_loss"]
+    atomic_write_json(args.output, cands + [{"name": "paper", "potential": config["potential"], "loss": paper_loss}])
+    log.info("%d candidates and the paper's set -> %s", len(cands), args.output)
+    return 0
+
+
 def register(sub) -> None:
     from msdem.stability.md import BOUNDARY_CONDITIONS, MDSettings, MDThresholds
     from msdem.stability.phonons import PhononSettings
@@ -175,6 +189,14 @@ def register(sub) -> None:
     p.add_argument("--require-positive-vacancy", action="store_true",
                    help="make E_vac > 0 a hard check (default: a warning)")
     p.set_defaults(func=cmd_transferability)
+
+    p = sub.add_parser("stability-candidates", help="candidates.json of the screen: the k best fit candidates "
+                       "(stability.candidates) and the paper's set (config potential, its loss from fit.json)")
+    p.add_argument("--config", required=True, help="the (effective) workflow config")
+    p.add_argument("--fit-candidates", required=True, help="results/fit/candidates/candidates.json")
+    p.add_argument("--fit", required=True, help="results/fit/fit.json (the paper set's loss)")
+    p.add_argument("--output", required=True, help="candidates.json to write")
+    p.set_defaults(func=cmd_candidates)
 
     p = sub.add_parser("stability-select", help="verdicts of all candidates -> summary.json/.md and the winner")
     p.add_argument("--candidates", required=True, help="JSON list of {name, potential, loss}")

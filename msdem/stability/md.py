@@ -66,18 +66,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from msdem.errors import InputError
-from msdem.stability import (FAILED, PASSED, SCHEMA_VERSION, UNSTABLE, check, diamond_a0,
+from msdem.properties import equilibrium_lattice_constant
+from msdem.stability import (BOUNDARY_CONDITIONS, FAILED, PASSED, SCHEMA_VERSION, UNSTABLE, check,
                              finish, params_dict)
+from msdem.units import PS_PER_FS
 
 log = logging.getLogger(__name__)
 
-#: boundary condition name -> periodic flags (x, y, z)
-BOUNDARY_CONDITIONS = {
-    "xyz": (True, True, True),
-    "xy": (True, True, False),
-    "x": (True, False, False),
-    "none": (False, False, False),
-}
 
 
 @dataclass(frozen=True)
@@ -153,7 +148,7 @@ def run_stability_md(params, bc: str, settings: MDSettings = MDSettings(), thres
     }
     t0 = time.perf_counter()
     try:
-        a0 = diamond_a0(params)
+        a0 = equilibrium_lattice_constant(params)
     except InputError as exc:
         record.update(status=UNSTABLE, reasons=[f"a0: {exc}"])
         return record
@@ -207,7 +202,7 @@ def _simulate(params, a0: float, bc: str, settings: MDSettings) -> dict:
                 thermo_style custom step pe ke etotal temp atoms
                 thermo_modify lost warn norm no flush no
                 neigh_modify every 1 delay 0 check yes
-                timestep {settings.dt_fs * 1e-3!r}
+                timestep {settings.dt_fs * PS_PER_FS!r}
                 fix nve all nve
                 """
             )
@@ -371,7 +366,7 @@ def judge(raw: dict, a0: float, bc: str, settings: MDSettings, th: MDThresholds,
     series = raw["series"]
 
     # energy drift: slope of a straight-line fit through E_tot(t), times the duration
-    t_ps = np.asarray(series["step"], float) * settings.dt_fs * 1e-3
+    t_ps = np.asarray(series["step"], float) * settings.dt_fs * PS_PER_FS
     e = np.asarray(series["etotal_eV_atom"], float)
     if len(t_ps) >= 2 and t_ps[-1] > 0:
         slope = np.polyfit(t_ps, e, 1)[0]

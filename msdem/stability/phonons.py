@@ -3,7 +3,7 @@
 Harmonic phonons by finite displacements (phonopy's displacement API), the forces from the numba
 Tersoff kernel through the ASE calculator `msdem.calculators.Tersoff`:
 
-    cubic 8-atom cell at the candidate's own a0 (numba a0, `msdem.stability.diamond_a0`),
+    cubic 8-atom cell at the candidate's own a0 (numba a0, `msdem.properties.equilibrium_lattice_constant`),
     fcc primitive cell, supercell `supercell` × the cubic cell (default 3: 216 atoms, whose
     6.5 a0 ... 16 Å span holds the full force-constant range of a 3 Å cutoff), displacement
     0.01 Å, force constants symmetrized (translational invariance, index symmetry).
@@ -39,15 +39,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from msdem.crystal import PRIM_CELL
 from msdem.errors import InputError
-from msdem.stability import SCHEMA_VERSION, UNSTABLE, check, diamond_a0, finish, params_dict
+from msdem.properties import equilibrium_lattice_constant
+from msdem.stability import SCHEMA_VERSION, UNSTABLE, check, finish, params_dict
+from msdem.units import FS_PER_PS
 
 log = logging.getLogger(__name__)
 
 #: experimental Γ optical frequency of silicon (THz), as quoted by the issue (Raman 520 cm⁻¹)
 GAMMA_OPTICAL_EXP_THZ = 15.5
 
-FCC_PRIMITIVE = np.array([[0.0, 0.5, 0.5], [0.5, 0.0, 0.5], [0.5, 0.5, 0.0]])
 SPECIAL_POINTS = {
     "Γ": (0.0, 0.0, 0.0), "X": (0.5, 0.0, 0.5), "W": (0.5, 0.25, 0.75), "K": (0.375, 0.375, 0.75),
     "L": (0.5, 0.5, 0.5),
@@ -85,7 +87,7 @@ def diamond_phonopy(params, a0: float, supercell: int = 3, displacement_A: float
 
     unit = PhonopyAtoms(symbols=["Si"] * 8, cell=a0 * np.eye(3), scaled_positions=DIAMOND_BASIS.copy(),
                         masses=[MASS_SI_AMU] * 8)
-    ph = Phonopy(unit, supercell_matrix=np.eye(3, dtype=int) * supercell, primitive_matrix=FCC_PRIMITIVE)
+    ph = Phonopy(unit, supercell_matrix=np.eye(3, dtype=int) * supercell, primitive_matrix=PRIM_CELL)
     ph.generate_displacements(distance=displacement_A)
     calc = Tersoff(params)
     forces = []
@@ -131,7 +133,7 @@ def phonon_check(params, settings: PhononSettings = PhononSettings(), name: str 
         "settings": dataclasses.asdict(settings), "measured": {}, "checks": {}, "reasons": [],
     }
     try:
-        a0 = diamond_a0(params)
+        a0 = equilibrium_lattice_constant(params)
     except InputError as exc:
         record.update(status=UNSTABLE, reasons=[f"a0: {exc}"])
         return record
@@ -156,7 +158,7 @@ def phonon_check(params, settings: PhononSettings = PhononSettings(), name: str 
     m["min_frequency_by_segment_THz"] = seg_min
     m["max_frequency_band_THz"] = float(max(f.max() for f in freqs))
     # velocity Verlet is stable for ω dt < 2: the largest usable step for the MD screen (fs)
-    m["verlet_dt_limit_fs"] = 2.0 / (2.0 * np.pi * m["max_frequency_band_THz"]) * 1e3
+    m["verlet_dt_limit_fs"] = 2.0 / (2.0 * np.pi * m["max_frequency_band_THz"]) * FS_PER_PS
     special = frequencies_at(ph, list(SPECIAL_POINTS.values()))
     m["special_points_THz"] = {k: [float(x) for x in np.sort(f)] for k, f in zip(SPECIAL_POINTS, special)}
     nu_g = gamma_optical_THz(ph)

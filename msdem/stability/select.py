@@ -36,11 +36,10 @@ from pathlib import Path
 
 from msdem.errors import InputError
 from msdem.io_utils import atomic_write_json, atomic_write_text
-from msdem.stability import FAILED, PASSED, SCHEMA_VERSION, UNSTABLE, params_dict, sanitize
+from msdem.stability import BCS, FAILED, PASSED, SCHEMA_VERSION, UNSTABLE, params_dict, sanitize
 
 log = logging.getLogger(__name__)
 
-BCS = ("xyz", "xy", "x", "none")
 KINDS = ("stability-md", "stability-phonons", "transferability")
 
 

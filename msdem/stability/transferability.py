@@ -38,13 +38,13 @@ from pathlib import Path
 import numpy as np
 
 from msdem.errors import InputError
-from msdem.stability import SCHEMA_VERSION, UNSTABLE, check, diamond_a0, finish, params_dict
-from msdem.units import EV_PER_A3_TO_GPA
+from msdem.properties import equilibrium_lattice_constant
+from msdem.stability import SCHEMA_VERSION, UNSTABLE, check, finish, params_dict
+from msdem.units import EV_PER_A2_TO_J_M2, EV_PER_A3_TO_GPA
 
 log = logging.getLogger(__name__)
 
 #: eV/Å² in J/m²: (eV/Å³ in Pa) × (1 Å in m) — derived from msdem.units
-EV_PER_A2_TO_J_M2 = EV_PER_A3_TO_GPA * 1.0e9 * 1.0e-10
 
 DEFAULT_REFERENCE = Path("config/reference/silicon_transferability.yaml")
 PROPERTIES = {
@@ -261,13 +261,13 @@ def transferability(params, reference=None, name: str = "candidate", potential: 
         "measured": {}, "checks": {}, "reasons": [], "warnings": [],
     }
     try:
-        a0 = diamond_a0(params)
+        a0 = equilibrium_lattice_constant(params)
     except InputError as exc:
         record.update(status=UNSTABLE, reasons=[f"a0: {exc}"], score="inf")
         return record
     m = record["measured"]
     from msdem.tersoff.kernel import TersoffNumba
-    from msdem.properties import PRIM_CELL, PRIM_SITES
+    from msdem.crystal import PRIM_CELL, PRIM_SITES
 
     e_dia = TersoffNumba(params).compute(a0 * PRIM_SITES, a0 * PRIM_CELL)[0] / 2.0
     m["diamond"] = {"a0_A": a0, "V_A3": a0**3 / 8.0, "E_eV_atom": e_dia}

@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from msdem.crystal import PRIM_CELL, PRIM_SITES, ortho_strain, shear_strain
 from msdem.errors import InputError
 from msdem.io_utils import atomic_write_json
 from msdem.units import EV_PER_A3_TO_GPA
@@ -47,26 +48,6 @@ ELEMENT = "Si"
 ATOM_SPIN = 2  # 2S of the isolated Si atom (3s² 3p², ³P)
 CACHE_FORMAT = 1
 
-#: primitive fcc cell (rows) and the two diamond sites, for a = 1 (as msdem.properties)
-PRIM_CELL = 0.5 * np.array([[0.0, 1.0, 1.0], [1.0, 0.0, 1.0], [1.0, 1.0, 0.0]])
-PRIM_SITES = np.array([[0.0, 0.0, 0.0], [0.25, 0.25, 0.25]])
-
-#: defaults of targets.pyscf (config.schema.yaml); `pseudo` None = gth-pade for LDA, gth-pbe for PBE
-DEFAULTS = {
-    "xc": "lda,vwn",
-    "basis": "gth-dzvp",
-    "pseudo": None,
-    "kmesh": [3, 3, 3],
-    "ecut": 40.0,  # Hartree; fixes the FFT mesh at the a_guess cell (23^3 at 5.43 Å)
-    "mesh": None,
-    "conv_tol": 1e-9,  # Hartree
-    "a_guess": 5.43,  # Å, centre of the first E–V scan
-    "n_volumes": 7,
-    "max_volume_strain": 0.06,
-    "n_strains": 2,
-    "max_strain": 0.02,
-    "symmetry": True,  # negative strains as images of the positive ones (elastic_workflow)
-}
 SCF_KEYS = ("xc", "basis", "pseudo", "kmesh", "mesh", "conv_tol")
 CONVERGENCE_KEYS = ("basis", "kmesh", "ecut", "mesh")
 
@@ -74,21 +55,14 @@ CONVERGENCE_KEYS = ("basis", "kmesh", "ecut", "mesh")
 # --------------------------------------------------------------------------- settings
 
 
-def _subschema() -> dict:
-    from msdem.config import load_schema
+def _filled(raw: dict | None, where: str) -> dict:
+    """The targets.pyscf block validated against the config schema, its defaults filled in."""
+    from msdem.config import block_settings
 
-    return load_schema("config.schema.yaml")["properties"]["targets"]["properties"]["pyscf"]
-
-
-def _schema_check(raw: dict, where: str) -> None:
-    import jsonschema
-
-    validator = jsonschema.Draft202012Validator(_subschema())
-    errors = sorted(validator.iter_errors(raw), key=lambda e: list(e.absolute_path))
-    if errors:
-        err = errors[0]
-        key = ".".join(["targets.pyscf", *(str(k) for k in err.absolute_path)])
-        raise InputError(f"{where}: {key}: {err.message}")
+    try:
+        return block_settings(raw, "targets.pyscf")
+    except InputError as exc:
+        raise InputError(f"{where}: {exc}") from None
 
 
 def _default_pseudo(xc: str, where: str) -> str:
@@ -142,18 +116,15 @@ def resolve_settings(raw: dict | None, where: str = "config") -> tuple[dict, dic
         import pyscf  # noqa: F401
     except ImportError:
         raise InputError(f"{where}: targets.source: 'pyscf' needs PySCF (pip install -e .[dft])") from None
-    raw = dict(raw or {})
-    _schema_check(raw, where)
-    if "ecut" in raw and "mesh" in raw:
+    raw = _filled(raw, where)  # a given mesh makes ecut's default null (the schema's if/then)
+    if raw["ecut"] is not None and raw["mesh"] is not None:
         raise InputError(f"{where}: targets.pyscf: give ecut or mesh, not both")
-    primary = {**DEFAULTS, **{k: v for k, v in raw.items() if k != "convergence"}}
-    if "mesh" in raw:
-        primary["ecut"] = None
+    primary = {k: v for k, v in raw.items() if k != "convergence"}
     primary["kmesh"] = [int(k) for k in primary["kmesh"]]
     if primary["mesh"] is not None:
         primary["mesh"] = [int(m) for m in primary["mesh"]]
     check_semantics(primary, where)
-    conv = raw.get("convergence")
+    conv = raw["convergence"]
     if not conv:
         return primary, None
     if "ecut" in conv and "mesh" in conv:
@@ -172,18 +143,6 @@ def resolve_settings(raw: dict | None, where: str = "config") -> tuple[dict, dic
 
 
 # --------------------------------------------------------------------------- geometry
-
-
-def ortho_strain(delta: float) -> np.ndarray:
-    """F = diag(1 + δ, 1/(1 + δ), 1), the volume-conserving strain of C′."""
-    return np.diag([1.0 + delta, 1.0 / (1.0 + delta), 1.0])
-
-
-def shear_strain(gamma: float) -> np.ndarray:
-    """F = I + γ e_x⊗e_y, the shear of C44⁰ and C44 (eq. 14)."""
-    f = np.eye(3)
-    f[0, 1] = gamma
-    return f
 
 
 def diamond_geometry(a_A: float, f=None, u_z_A: float = 0.0):
@@ -242,9 +201,8 @@ def strain_grid(n_strains: int, max_strain: float) -> np.ndarray:
 # --------------------------------------------------------------------------- the workflow
 
 
-def elastic_workflow(energy_fn, *, a_guess=DEFAULTS["a_guess"], n_volumes=DEFAULTS["n_volumes"],
-                     max_volume_strain=DEFAULTS["max_volume_strain"], n_strains=DEFAULTS["n_strains"],
-                     max_strain=DEFAULTS["max_strain"], symmetry=DEFAULTS["symmetry"], **_ignored) -> dict:
+def elastic_workflow(energy_fn, *, a_guess, n_volumes, max_volume_strain, n_strains, max_strain, symmetry,
+                     **_ignored) -> dict:
     """a0, B, C′, C11, C12, C44⁰, C44 of any `energy_fn(cell_A, positions_A, label) -> eV/atom`
     (a PySCF setting, or the Tersoff kernel in the tests), with the curves and wall times."""
     gpa = EV_PER_A3_TO_GPA

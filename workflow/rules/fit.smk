@@ -1,6 +1,3 @@
-FIT_CHUNKS = int(config.get("fit_chunks", 1))  # e.g. --config fit_chunks=16 (the Slurm profile sets it)
-
-
 rule fit_starts:
     """One block of the random starts (fit_chunks > 1: the starts become separate, e.g. cluster, jobs)."""
     input:
@@ -14,6 +11,8 @@ rule fit_starts:
         "results/benchmarks/rules/fit_starts_{chunk}.tsv"
     wildcard_constraints:
         chunk=r"\d+",
+    conda:
+        ENV
     threads: 1
     shell:
         "msdem fit-starts --targets {input.targets} --config {input.config} --chunk {wildcards.chunk} "
@@ -25,21 +24,33 @@ checkpoint fit:
     input:
         targets="results/targets/targets.json",
         config=CONFIG_FILE,
-        blocks=expand("results/fit/starts/block{chunk}.json", chunk=range(FIT_CHUNKS)) if FIT_CHUNKS > 1 else [],
+        blocks=(
+            expand("results/fit/starts/block{chunk}.json", chunk=range(FIT_CHUNKS))
+            if FIT_CHUNKS > 1
+            else []
+        ),
     output:
         best_by_loss="results/fit/best_by_loss.tersoff",
         fit_json="results/fit/fit.json",
         candidates="results/fit/candidates.nc",
         candidate_list="results/fit/candidates/candidates.json",
-        convergence=report("results/fit/convergence.png", caption="../report/convergence.rst", category="Fit"),
+        convergence=report(
+            "results/fit/convergence.png",
+            caption="../report/convergence.rst",
+            category="Fit",
+        ),
         convergence_nc="results/fit/convergence.nc",
     log:
         "results/logs/fit.log",
     benchmark:
         "results/benchmarks/rules/fit.tsv"
+    conda:
+        ENV
+    threads: config["threads"]
     params:
-        blocks=lambda wildcards, input: ("--starts-from " + " ".join(input.blocks)) if FIT_CHUNKS > 1 else "",
-    threads: THREADS
+        blocks=lambda wildcards, input: (
+            ("--starts-from " + " ".join(input.blocks)) if FIT_CHUNKS > 1 else ""
+        ),
     shell:
         "msdem fit --targets {input.targets} --config {input.config} --outdir results/fit --threads {threads} "
         "{params.blocks} > {log} 2>&1"

@@ -8,6 +8,8 @@ rule properties_paper:
         "results/logs/properties_paper.log",
     benchmark:
         "results/benchmarks/rules/properties_paper.tsv"
+    conda:
+        ENV
     threads: 1
     shell:
         "msdem properties {input} --output {output} > {log} 2>&1"

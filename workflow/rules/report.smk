@@ -1,14 +1,16 @@
 rule numerics_stress_tests:
     """Numerical stability stress tests (CFL sweep, long runs, large strain) -> stability.json."""
     input:
-        potential="results/fit/best.tersoff",
+        potential="results/stability/best.tersoff",
     output:
         "results/benchmarks/stability.json",
     log:
         "results/logs/numerics_stress_tests.log",
     benchmark:
         "results/benchmarks/rules/numerics_stress_tests.tsv"
-    threads: THREADS
+    conda:
+        ENV
+    threads: config["threads"]
     shell:
         "NUMBA_NUM_THREADS={threads} python3 benchmarks/stability_tests.py --potential {input.potential} "
         "--out results/benchmarks > {log} 2>&1"
@@ -28,12 +30,18 @@ rule report:
     output:
         md="results/report/report.md",
         summary="results/report/summary.json",
-        figures=report(directory("results/report/figures"), patterns=["{name}.png"], category="Figures",
-                       caption="../report/figures.rst"),
+        figures=report(
+            directory("results/report/figures"),
+            patterns=["{name}.png"],
+            category="Figures",
+            caption="../report/figures.rst",
+        ),
     log:
         "results/logs/report.log",
+    conda:
+        ENV
     params:
-        scene_dirs=lambda wc, input: " ".join(str(Path(s).parent) for s in input.scenes),
+        scene_dirs=scene_dirs,
     shell:
         "msdem report --targets {input.targets} --fit {input.fit} --properties {input.properties} "
         "--reference {input.reference} --scenes {params.scene_dirs} --convergence {input.convergence} "

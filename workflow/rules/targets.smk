@@ -7,5 +7,7 @@ rule targets:
         "results/targets/targets.json",
     log:
         "results/logs/targets.log",
+    conda:
+        ENV
     shell:
         "msdem targets --config {input.config} --output {output} 2> {log}"

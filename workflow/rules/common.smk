@@ -1,0 +1,62 @@
+# Settings and input functions shared by the rules (config validated and filled in by the Snakefile).
+import json
+from pathlib import Path
+
+from msdem.stability import BCS  # the screen's boundary conditions (their one home)
+
+CONFIG_FILE = (
+    "results/config/effective.yaml"  # the merged config every msdem command reads
+)
+EXECUTION_ONLY = [
+    "fit_chunks"
+]  # how jobs are cut, not what they compute: kept out of the effective config
+FIT_CHUNKS = config[
+    "fit_chunks"
+]  # e.g. --config fit_chunks=16 (the Slurm profile sets it)
+STAB = config["stability"]
+SCENES = list(config["dem"]["scenes"])
+ENV = "../envs/msdem.yaml"
+
+
+def effective_config_json(wildcards):
+    """The config as one shell-quoted JSON argument, execution-only keys left out."""
+    import shlex
+
+    return shlex.quote(
+        json.dumps({k: v for k, v in config.items() if k not in EXECUTION_ONLY})
+    )
+
+
+def screened_candidates(wildcards=None):
+    """The k best distinct fit candidates (known once the fit checkpoint has run) and the paper's set."""
+    with open(checkpoints.fit.get().output.candidate_list) as fh:
+        names = [c["name"] for c in json.load(fh)][: STAB["candidates"]]
+    return names + ["paper"]
+
+
+def candidate_potential(wildcards):
+    if wildcards.cand == "paper":
+        return config["potential"]
+    return f"results/fit/candidates/{wildcards.cand}.tersoff"
+
+
+def mpi_launcher(wildcards, resources):
+    """'srun --mpi=pmi2 -n 4' when a profile gives the rule resources mpi and tasks > 1 (MPI runs);
+    nothing otherwise: the scene then runs as one process."""
+    mpi, tasks = resources.get("mpi"), int(resources.get("tasks", 1) or 1)
+    return f"{mpi} -n {tasks}" if mpi and tasks > 1 else ""
+
+
+def rank_threads(wildcards, threads, resources):
+    """numba threads per process: on a cluster each task has its own cpus_per_task; locally the
+    job's `threads` cores are shared by its tasks (Snakemake counts the job as `threads` cores).
+    """
+    tasks = int(resources.get("tasks", 1) or 1) if resources.get("mpi") else 1
+    if tasks > 1 and resources.get("cpus_per_task"):
+        return int(resources.get("cpus_per_task"))
+    return max(1, threads // tasks)
+
+
+def scene_dirs(wildcards, input):
+    """The scenes' folders (results/dem/<scene>), for `msdem report --scenes`."""
+    return " ".join(str(Path(s).parent) for s in input.scenes)
