@@ -28,6 +28,10 @@ def register(sub) -> None:
                    help="rewrite the baseline's values from this summary (keeping its tolerances) instead of comparing")
     p.set_defaults(func=_cmd_regress)
 
+    from msdem.report.docs import register as register_docs  # `msdem docs`: docs/*.md from committed JSON
+
+    register_docs(sub)
+
 
 def _cmd_report(a) -> int:
     from msdem.report.build import build_report

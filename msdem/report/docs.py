@@ -1,0 +1,284 @@
+"""`msdem docs`: the measured numbers in docs/ are rendered from committed JSON, never typed in.
+
+Templates `docs/templates/<name>.md.in` become `docs/<name>.md`. A placeholder is
+`{{ source:path/to/key | spec }}`: `source` names a file in SOURCES, the path walks its JSON
+(dict keys, list indices; a key may contain dots), `spec` is a Python format spec (default `.4g`).
+`{{ table:name }}` inserts a table built by a function of TABLES. A template may hold no decimal
+number of its own (`check_template`), so a measured figure cannot be typed into one.
+
+`msdem docs` rewrites the docs; `msdem docs --check` exits 1 when a committed doc differs from
+what the sources give (the test suite runs the same check). `msdem docs --record NAME -- CMD ...`
+runs a benchmark whose last stdout line is one JSON object and stores it as docs/data/NAME.json
+with the command, date, CPU count and load average.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+from msdem.errors import InputError
+
+#: every file a doc may quote, relative to the repository root (JSON, or YAML for reference data)
+SOURCES: dict[str, str] = {
+    "baseline": "tests/regression/baseline.json",
+    "reference": "config/reference/silicon.yaml",
+    "paper_properties": "docs/data/paper_table2_properties.json",
+    "bench_tersoff": "docs/data/bench_tersoff.json",
+    "bench_samples": "docs/data/bench_samples_1thread.json",
+    "bench_fit": "docs/data/bench_fit.json",
+}
+#: the rendered docs (docs/templates/<name>.md.in -> docs/<name>.md)
+DOCS: tuple[str, ...] = ("results", "performance")
+
+PLACEHOLDER = re.compile(r"\{\{\s*([A-Za-z_][\w]*)\s*:\s*([^|}]*?)\s*(?:\|\s*([^}]*?)\s*)?\}\}")
+DECIMAL = re.compile(r"(?<![\w.])[-−+]?\d+\.\d+(?:[eE][-+]?\d+)?|(?<![\w.])\d+[eE][-+]?\d+")
+PROPERTY_ROWS = (("a0", "a0 (Å)", ".4f"), ("Ec", "Ec (eV/atom)", ".4f"), ("B", "B (GPa)", ".2f"),
+                 ("C_prime", "C′ (GPa)", ".2f"), ("C11", "C11 (GPa)", ".2f"), ("C12", "C12 (GPa)", ".2f"),
+                 ("C44_0", "C44⁰ (GPa)", ".2f"), ("C44", "C44 (GPa)", ".2f"))
+
+
+def load_sources(root: Path) -> dict:
+    """Every source file that exists under root, parsed (a missing one fails only where it is used)."""
+    import yaml
+
+    out = {}
+    for name, rel in SOURCES.items():
+        path = root / rel
+        if path.is_file():
+            text = path.read_text()
+            out[name] = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
+    return out
+
+
+def walk(data, path: str, where: str):
+    """data['a']['b.c'][0] for path 'a/b.c/0'."""
+    cur = data
+    for part in [p for p in path.split("/") if p]:
+        if isinstance(cur, list) and part.lstrip("-").isdigit() and -len(cur) <= int(part) < len(cur):
+            cur = cur[int(part)]
+        elif isinstance(cur, dict) and part in cur:
+            cur = cur[part]
+        else:
+            raise InputError(f"{where}: no '{part}' in '{path}'")
+    return cur
+
+
+def fmt_value(value, spec: str | None) -> str:
+    if isinstance(value, bool) or isinstance(value, str):
+        return str(value)
+    text = format(value, spec or ".4g")
+    return text.replace("-", "−") if text.startswith("-") else text
+
+
+def _tol(t: dict) -> str:
+    return f"± {t['abs']:g}" if "abs" in t else f"± {100 * t['rel']:g} %"
+
+
+def table_baseline(src: dict) -> str:
+    """Every quantity of the CI regression baseline with its tolerance."""
+    b = src["baseline"]
+    rows = ["| quantity | CI value | regression tolerance |", "|---|---|---|"]
+    from msdem.report.regress import DEFAULT_TOLERANCE, tolerance_for
+
+    for key, value in b["values"].items():
+        tol = tolerance_for(key, b.get("tolerances", {})) or DEFAULT_TOLERANCE
+        rows.append(f"| `{key}` | {fmt_value(value, '.6g')} | {_tol(tol)} |")
+    return "\n".join(rows)
+
+
+def table_properties(src: dict) -> str:
+    """The paper's Table 2 set through `msdem properties`, beside Table 1 (targets, paper's calculated)."""
+    props, ref = src["paper_properties"], src["reference"]
+    targets, calc = ref["targets"]["values"], ref["paper_calculated"]["values"]
+    rows = ["| property | msdem, paper's Table 2 set | paper, Table 1 calculated | Table 1 target |",
+            "|---|---|---|---|"]
+    for key, label, spec in PROPERTY_ROWS:
+        c = fmt_value(calc[key], "g") if key in calc else "–"
+        rows.append(f"| {label} | {fmt_value(props[key], spec)} | {c} | {fmt_value(targets[key], 'g')} |")
+    return "\n".join(rows)
+
+
+SCENE_KEY = re.compile(r"^scenes\.([^.]+)\.(E_GPa|nu|measured_m_s|theory_m_s)$")
+
+
+def table_scenes(src: dict) -> str:
+    """The DEM scenes of the baseline (scenes.<scene>.E_GPa|nu for tension, .measured_m_s|theory_m_s for waves)."""
+    values, macro = src["baseline"]["values"], src["reference"]["macroscale"]
+    scenes: dict[str, dict] = {}
+    for key, value in values.items():
+        m = SCENE_KEY.match(key)
+        if m:
+            scenes.setdefault(m.group(1), {})[m.group(2)] = value
+    rows = ["| scene | measured | theory (Hill) | paper reference |", "|---|---|---|---|"]
+    for name, v in scenes.items():
+        if "E_GPa" in v or "nu" in v:
+            meas = ", ".join(filter(None, [f"E {v['E_GPa']:.2f} GPa" if "E_GPa" in v else "",
+                                           f"ν {v['nu']:.4f}" if "nu" in v else ""]))
+            hill = f"E {values['hill.E_GPa']:.2f} GPa, ν {values['hill.nu']:.4f}"
+            ref = f"E {macro['polycrystal_E_GPa']['value']:g} GPa, ν {macro['polycrystal_nu']['value']:g}"
+        else:
+            meas = f"{v['measured_m_s']:.0f} m/s" if "measured_m_s" in v else "–"
+            hill = f"{v['theory_m_s']:.0f} m/s" if "theory_m_s" in v else "–"
+            speed = macro["sound_speed_m_s"].get(name)  # the wave scenes are named after their kind
+            ref = f"{speed['value']:g} m/s" if speed else "–"
+        rows.append(f"| `{name}` | {meas} | {hill} | {ref} |")
+    return "\n".join(rows)
+
+
+def _rate(x: float) -> str:
+    mantissa, exp = f"{x:.2e}".split("e")
+    return f"{mantissa}e{int(exp)} atom-steps/s"
+
+
+def _meta(rec: dict) -> str:
+    return (f"{rec['date']}, {rec['cpu_count']} CPUs, load average {rec['load_avg_1min_before']:.1f} before "
+            f"and {rec['load_avg_1min_after']:.1f} after the run")
+
+
+def table_benchmarks(src: dict) -> str:
+    """Throughput benchmarks, msdem beside LAMMPS in the same run."""
+    rows = ["| benchmark | msdem | LAMMPS (same run, 1 thread) | ratio msdem / LAMMPS | recorded |",
+            "|---|---|---|---|---|"]
+    r = src["bench_tersoff"]
+    b = r["result"]
+    rows.append(f"| `{r['command']}`: NVE, {b['atoms']} atoms, {b['steps']} steps, 1 thread | "
+                f"{_rate(b['msdem_atom_steps_per_s'])} | {_rate(b['lammps_atom_steps_per_s'])} "
+                f"| {b['ratio']:.2f} | {_meta(r)} |")
+    r = src["bench_samples"]
+    b = r["result"]
+    rows.append(f"| `{r['command']}`: {b['samples']} × {b['atoms_per_sample']}-atom samples, FIRE, "
+                f"{b['threads']} thread(s), mean {b['mean_fire_steps']:.0f} FIRE steps | "
+                f"{_rate(b['msdem_atom_steps_per_s'])} | {_rate(b['lammps_atom_steps_per_s'])} "
+                f"| {b['ratio']:.2f} | {_meta(r)} |")
+    return "\n".join(rows)
+
+
+def table_fit(src: dict) -> str:
+    """Fit throughput and the multistart per seed."""
+    r = src["bench_fit"]
+    b = r["result"]
+    rate = b["loss_grad_evals_per_s_one_process"]
+    rows = [f"`{r['command']}` ({_meta(r)}): loss + gradient, one process: forward mode "
+            f"{rate['forward']:.0f}/s, reverse mode {rate['reverse']:.0f}/s.", "",
+            "| seed | starts | workers | wall (s) | best loss | exact starts | evaluations/s |",
+            "|---|---|---|---|---|---|---|"]
+    for run in b["runs"]:
+        rows.append(f"| {run['seed']} | {b['starts']} | {b['workers']} | {run['wall_s']:.1f} | {run['best_loss']:.2e} "
+                    f"| {run['exact_starts']} | {run['evaluations_per_s']:.0f} |")
+    return "\n".join(rows)
+
+
+TABLES = {"baseline": table_baseline, "properties": table_properties, "scenes": table_scenes,
+          "benchmarks": table_benchmarks, "fit": table_fit}
+
+
+def check_template(text: str, where: str) -> None:
+    """A template may not carry a decimal number outside its placeholders."""
+    for lineno, line in enumerate(text.splitlines(), 1):
+        bare = PLACEHOLDER.sub("", line)
+        bare = re.sub(r"`[^`]*`", "", bare)  # commands and file names in code spans may carry versions
+        m = DECIMAL.search(bare)
+        if m:
+            raise InputError(f"{where}:{lineno}: '{m.group(0)}' is typed in; take it from a source with {{{{ … }}}}")
+
+
+def render(text: str, sources: dict, where: str = "template") -> str:
+    """Fill every placeholder of a template from the sources."""
+    check_template(text, where)
+    lines = text.splitlines(keepends=True)
+    out = []
+    for lineno, line in enumerate(lines, 1):
+        def fill(m, here=f"{where}:{lineno}"):
+            name, path, spec = m.group(1), m.group(2), m.group(3)
+            if name == "table":
+                if path not in TABLES:
+                    raise InputError(f"{here}: unknown table '{path}' (known: {', '.join(TABLES)})")
+                try:
+                    return TABLES[path](sources)
+                except KeyError as exc:
+                    raise InputError(f"{here}: table '{path}' needs {exc} (missing source or key)") from None
+            if name not in SOURCES:
+                raise InputError(f"{here}: unknown source '{name}' (known: {', '.join(SOURCES)})")
+            if name not in sources:
+                raise InputError(f"{here}: source '{name}' ({SOURCES[name]}) is not there")
+            return fmt_value(walk(sources[name], path, here), spec)
+
+        out.append(PLACEHOLDER.sub(fill, line))
+    return "".join(out)
+
+
+def rendered_docs(root: Path) -> dict[Path, str]:
+    """docs/<name>.md -> its text as the committed sources give it."""
+    sources = load_sources(root)
+    out = {}
+    for name in DOCS:
+        tpl = root / "docs" / "templates" / f"{name}.md.in"
+        header = (f"<!-- generated by `msdem docs` from docs/templates/{name}.md.in and the JSON it names; "
+                  "edit the template, not this file -->\n")
+        out[root / "docs" / f"{name}.md"] = header + render(tpl.read_text(), sources, str(tpl.relative_to(root)))
+    return out
+
+
+def stale_docs(root: Path) -> list[Path]:
+    return [p for p, text in rendered_docs(root).items() if not p.is_file() or p.read_text() != text]
+
+
+def record(root: Path, name: str, command: list[str]) -> Path:
+    """Run a benchmark printing one JSON object on its last stdout line; store it with its context."""
+    if not command:
+        raise InputError("--record needs a command after --")
+    load_before = os.getloadavg()[0]
+    date = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d")
+    proc = subprocess.run(command, cwd=root, capture_output=True, text=True)
+    load_after = os.getloadavg()[0]
+    if proc.returncode != 0:
+        raise InputError(f"{shlex.join(command)}: exit {proc.returncode}: {proc.stderr.strip().splitlines()[-1:]}")
+    lines = [ln for ln in proc.stdout.splitlines() if ln.strip()]
+    try:
+        result = json.loads(lines[-1])
+    except (IndexError, json.JSONDecodeError):
+        raise InputError(f"{shlex.join(command)}: the last output line is not a JSON object") from None
+    from msdem.io_utils import atomic_write_json
+
+    path = root / "docs" / "data" / f"{name}.json"
+    atomic_write_json(path, {"command": shlex.join(command), "date": date, "cpu_count": os.cpu_count(),
+                             "load_avg_1min_before": load_before, "load_avg_1min_after": load_after,
+                             "result": result})
+    return path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("docs", help="render docs/*.md from docs/templates and the committed JSON")
+    p.add_argument("--root", default=".", help="repository root (default: the current folder)")
+    p.add_argument("--check", action="store_true", help="only report docs that differ from their sources (exit 1)")
+    p.add_argument("--record", metavar="NAME", default=None,
+                   help="run the command after -- and store its JSON as docs/data/NAME.json")
+    p.add_argument("command", nargs="*", help="with --record: the benchmark command (after --)")
+    p.set_defaults(func=_cmd)
+
+
+def _cmd(args) -> int:
+    from msdem.io_utils import atomic_write_text
+
+    root = Path(args.root).resolve()
+    if args.record:
+        print(f"wrote {record(root, args.record, args.command).relative_to(root)}")
+        return 0
+    if args.check:
+        stale = stale_docs(root)
+        for p in stale:
+            print(f"msdem docs: {p.relative_to(root)} differs from its template and sources (run `msdem docs`)",
+                  file=sys.stderr)
+        return 1 if stale else 0
+    for path, text in rendered_docs(root).items():
+        if not path.is_file() or path.read_text() != text:
+            atomic_write_text(path, text)
+            print(f"wrote {path.relative_to(root)}")
+    return 0
