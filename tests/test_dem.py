@@ -134,3 +134,37 @@ def test_vtu_snapshots(tmp_path):
     m = meshio.read(files[-1])
     assert m.cells[0].data.shape == (192, 4) and m.point_data["velocity_m_s"].shape[1] == 3
     assert "stress_GPa" in m.cell_data
+
+
+def test_laws_satisfy_the_material_law_protocol():
+    """What DEM needs from a law is declared (msdem.dem.law.MaterialLaw), and both laws provide it."""
+    from msdem.dem.coupling import SampleLaw
+    from msdem.dem.law import MaterialLaw
+    from msdem.sample import SampleBatch
+    from msdem.tersoff import PAPER_TABLE2
+
+    assert isinstance(LAW, MaterialLaw) and LAW.n_elements is None
+    per_element = LinearElasticLaw(np.broadcast_to(LAW.c, (6, 3, 3, 3, 3)), RHO)
+    assert isinstance(per_element, MaterialLaw) and per_element.n_elements == 6
+    batch = SampleBatch(PAPER_TABLE2, np.tile(np.eye(3), (6, 1, 1)), n_cells=1, a_A=5.432)
+    law = SampleLaw(batch, (142.5, 75.6, 69.0))
+    assert isinstance(law, MaterialLaw) and law.n_elements == 6
+
+    class NoCount:  # everything but n_elements
+        density_kg_m3 = RHO
+        stress = energy_density = max_wave_speed = state_dict = load_state_dict = LAW.stress
+
+    assert not isinstance(NoCount(), MaterialLaw)
+    with pytest.raises(ValueError, match="the material law has 6 samples for 384 own elements"):
+        DEM(box_mesh((4, 4, 4), (1e-8,) * 3), law)
+
+
+def test_state_holds_the_deformation():
+    mesh = box_mesh((2, 2, 2), (1e-8,) * 3)
+    dem = DEM(mesh, LAW)
+    state = dem.initial_state()
+    assert state.deformation.shape == (48, 3, 3) and np.allclose(state.deformation, np.eye(3), atol=1e-12)
+    state.nodes = state.nodes * 1.001
+    dem.evaluate(state)
+    assert np.allclose(state.deformation, 1.001 * np.eye(3), atol=1e-12)
+    assert dem.strain_energy(state) > 0

@@ -98,7 +98,7 @@ def test_law_must_match_the_owned_elements():
         size, rank = 2, 1
 
     class Law:  # a law with samples for all 12 elements, handed to a rank owning 6
-        n, density_kg_m3 = 12, 2330.0
+        n_elements, density_kg_m3 = 12, 2330.0
 
         def max_wave_speed(self):
             return 9000.0

@@ -11,7 +11,8 @@ the CPU numba. Two children, run side by side:
          CPU and CUDA in the same process; prints one JSON line of differences;
   ptx  – without the simulator: every kernel compiled to PTX for sm_90 by NVVM (types and compiles
          for the real target, which the simulator, running the kernels as Python, cannot show), and
-         the error a machine without a GPU gives. Skipped where the CUDA toolkit's NVVM is missing.
+         the error a machine without a GPU gives. Skipped only where the CUDA toolkit's NVVM is not
+         installed (asked before compiling); any failure to compile fails the test.
 The simulator checks the kernels' logic (indices, barriers, FIRE state across launches, idling),
 not the device's libm; benchmarks/gpu/bench_cuda_samples.py repeats the comparison on a real GPU.
 """
@@ -31,7 +32,7 @@ SWITCH_INTERVAL_S = 1e-4  # the simulator runs one Python thread per CUDA thread
 # ---- the children --------------------------------------------------------------------------------------
 def _diff(cpu, gpu, out_c, out_g, cells):
     """Largest differences of one relax call, CPU vs CUDA."""
-    dpos = np.einsum("sij,sjk->sik", gpu.frac - cpu.frac, cells)  # Å in the deformed cells
+    dpos = np.einsum("sij,sjk->sik", gpu.save_positions() - cpu.save_positions(), cells)  # Å in the deformed cells
     return {
         "stress_GPa": float(np.max(np.abs(out_g["stress_GPa"] - out_c["stress_GPa"]))),
         "energy_eV_per_atom": float(np.max(np.abs(out_g["energy_eV_per_atom"] - out_c["energy_eV_per_atom"]))),
@@ -82,13 +83,13 @@ def _child_sim():
     run("batch", cpu, gpu, d)
     # warm start from the relaxed positions, sample 2 left alone (positions kept, zeros out); sample 1
     # stretched 4 % more: beyond the skin, its topology alone is rebuilt (the compacted gather/scatter)
-    frac_c, frac_g = cpu.frac.copy(), gpu.frac
+    frac_c, frac_g = cpu.save_positions(), gpu.save_positions()
     active = np.array([True, True, False, True])
     d2 = d + 0.002 * rng.uniform(-1, 1, size=d.shape)
     d2[1] = np.diag([1.04, 1.0, 1.0]) @ d2[1]
     _, out_g = run("warm", cpu, gpu, d2, active)
-    res["warm"]["inactive_frac_kept"] = bool(np.array_equal(gpu.frac[2], frac_g[2])
-                                             and np.array_equal(cpu.frac[2], frac_c[2]))
+    res["warm"]["inactive_frac_kept"] = bool(np.array_equal(gpu.save_positions()[2], frac_g[2])
+                                             and np.array_equal(cpu.save_positions()[2], frac_c[2]))
     res["warm"]["inactive_zero"] = bool(np.all(out_g["stress_GPa"][2] == 0) and out_g["steps"][2] == 0)
     # strong compression: more neighbours than K = 16, arrays doubled and rebuilt
     cpu, gpu = pair(rots[:1], 1, 2, fmax_eV_A=1e-9, max_steps=5)
@@ -117,14 +118,13 @@ def _child_ptx():
             res["no_gpu_error"] = "no error raised"
         except RuntimeError as exc:
             res["no_gpu_error"] = str(exc)
-    try:
-        ptx = {"n2": cuda_backend.compile_ptx(n_cells=2, k=16, cc=(9, 0))}
+    from numba.cuda.cudadrv import nvvm
+
+    if not nvvm.is_available():  # decided before compiling: a compilation failure is an error, never a skip
+        res["ptx"] = "skipped: the CUDA toolkit's NVVM is not installed"
+    else:
+        ptx = {f"n{n}": cuda_backend.compile_ptx(n_cells=n, k=16, cc=(9, 0)) for n in (1, 2)}
         res["ptx"] = {key: {name: (".entry" in text) for name, text in v.items()} for key, v in ptx.items()}
-    except Exception as exc:  # noqa: BLE001 - NVVM missing: reported as a skip
-        if "NVVM" in str(exc) or "libNVVM" in str(exc) or "nvvm" in str(exc).lower():
-            res["ptx"] = f"skipped: {exc}".splitlines()[0]
-        else:
-            raise
     print(json.dumps(res))
 
 

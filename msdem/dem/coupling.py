@@ -13,10 +13,12 @@ from __future__ import annotations
 import numpy as np
 
 from msdem.dem.model import max_wave_speed
-from msdem.units import A3_M3, AMU_KG
+from msdem.sample.backend import SampleBackend
+from msdem.units import A3_M3, AMU_KG, EV_J, GPA_PA
 
-EV_J = 1.602176634e-19
-GPA = 1.0e9
+
+def _copy(value):
+    return value.copy() if isinstance(value, np.ndarray) else value
 
 
 def cubic_stiffness_pa(c11_gpa, c12_gpa, c44_gpa) -> np.ndarray:
@@ -28,22 +30,24 @@ def cubic_stiffness_pa(c11_gpa, c12_gpa, c44_gpa) -> np.ndarray:
         for j in range(3):
             if i != j:
                 c[i, j, i, j] = c[i, j, j, i] = c44_gpa
-    return c * GPA
+    return c * GPA_PA
 
 
 class SampleLaw:
-    """Element stresses from a batch of atomic samples (one per element)."""
+    """Element stresses from a batch of atomic samples (one per element): a `MaterialLaw`
+    (msdem/dem/law.py) over any `SampleBackend`."""
 
     MODES = ("full", "adaptive", "tangent")
 
-    def __init__(self, batch, cubic_gpa, mode: str = "full", tol: float = 1e-12, tangent_strain: float = 1e-4):
+    def __init__(self, batch: SampleBackend, cubic_gpa, mode: str = "full", tol: float = 1e-12,
+                 tangent_strain: float = 1e-4):
         if mode not in self.MODES:
             raise ValueError(f"coupling mode {mode!r}: expected one of {self.MODES}")
         self.batch = batch
         self.mode = mode
         self.tol = tol if mode == "adaptive" else 1e-12
-        n = batch.n_elements if hasattr(batch, "n_elements") else batch.n_samples
-        self.n = n
+        n = batch.n_samples
+        self.n_elements = n
         vol_m3 = batch.reference_volume_A3() * A3_M3
         self.density_kg_m3 = batch.mass_amu * AMU_KG / vol_m3
         self._energy_scale = batch.n_atoms * EV_J / vol_m3  # eV/atom -> J/m^3 of reference volume
@@ -62,39 +66,39 @@ class SampleLaw:
     def _init_reference(self) -> None:
         out = self.batch.relax(self.last_d)
         self.e0 = out["energy_eV_per_atom"].copy()
-        self.last_stress = out["stress_GPa"] * GPA
+        self.last_stress = out["stress_GPa"] * GPA_PA
         self.last_energy = self.e0.copy()
 
     def _tangents(self, h: float) -> np.ndarray:
         """Per-element tangent stiffness (E, 3, 3, 3, 3) Pa from ± symmetric strains of its sample."""
-        n = self.n
+        n = self.n_elements
         tan = np.zeros((n, 3, 3, 3, 3))
         eye = np.eye(3)
-        frac_save = self.batch.frac.copy()
+        saved = self.batch.save_positions()
         for k in range(3):
             for m in range(k, 3):
                 e = np.zeros((3, 3))
                 e[k, m] = e[m, k] = h
                 sp = self.batch.relax(np.broadcast_to(eye + e, (n, 3, 3)).copy())["stress_GPa"]
-                self.batch.frac[:] = frac_save
+                self.batch.restore_positions(saved)
                 sm = self.batch.relax(np.broadcast_to(eye - e, (n, 3, 3)).copy())["stress_GPa"]
-                self.batch.frac[:] = frac_save
-                ds = (sp - sm) * GPA / (2 * h)  # dσ/dε_km for a symmetric pair (ε_km = ε_mk = h)
+                self.batch.restore_positions(saved)
+                ds = (sp - sm) * GPA_PA / (2 * h)  # dσ/dε_km for a symmetric pair (ε_km = ε_mk = h)
                 if k == m:
                     tan[:, :, :, k, k] = ds
                 else:
                     tan[:, :, :, k, m] = tan[:, :, :, m, k] = 0.5 * ds
-        self.batch.frac[:] = frac_save
         return tan
 
     _STATE = ("last_d", "last_stress", "last_energy", "e0", "relaxations", "unconverged")
 
     def state_dict(self) -> dict:
-        return {"law": {k: getattr(self, k) for k in self._STATE}, "batch": self.batch.state_dict()}
+        """The law's history and its samples' state (copies: later steps do not change them)."""
+        return {"law": {k: _copy(getattr(self, k)) for k in self._STATE}, "batch": self.batch.state_dict()}
 
     def load_state_dict(self, state: dict) -> None:
         for k in self._STATE:
-            setattr(self, k, state["law"][k])
+            setattr(self, k, _copy(state["law"][k]))
         self.batch.load_state_dict(state["batch"])
 
     def max_wave_speed(self) -> float:
@@ -112,7 +116,7 @@ class SampleLaw:
         sigma = self.last_stress.copy()
         if todo.any():
             out = self.batch.relax(d, active=todo)
-            sigma[todo] = out["stress_GPa"][todo] * GPA
+            sigma[todo] = out["stress_GPa"][todo] * GPA_PA
             self.last_stress[todo] = sigma[todo]
             self.last_energy[todo] = out["energy_eV_per_atom"][todo]
             self.last_d[todo] = d[todo]

@@ -17,10 +17,11 @@ over the ranks, and every rank advances all vertices identically.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
+from msdem.dem.law import MaterialLaw
 from msdem.dem.mesh import TetMesh, tet_volumes
 
 # vertex a of a tetrahedron and the other three (the face opposite a)
@@ -32,11 +33,13 @@ class DivergenceError(RuntimeError):
 
 
 class LinearElasticLaw:
-    """Test double for the atomic sample: σ = C:ε, ε = sym(D) − I (small strain), energy ½ε:C:ε."""
+    """Test double for the atomic sample (a `MaterialLaw`): σ = C:ε, ε = sym(D) − I (small strain),
+    energy ½ε:C:ε. C (3, 3, 3, 3) Pa for every element, or (E, 3, 3, 3, 3) one per element."""
 
     def __init__(self, stiffness_pa, density_kg_m3: float):
         self.c = np.asarray(stiffness_pa, float)
         self.density_kg_m3 = float(density_kg_m3)
+        self.n_elements = None if self.c.ndim == 4 else len(self.c)
 
     @classmethod
     def isotropic(cls, young_pa: float, poisson: float, density_kg_m3: float) -> "LinearElasticLaw":
@@ -83,15 +86,15 @@ class DEMState:
     period: np.ndarray  # (3,) m
     time_s: float = 0.0
     step: int = 0
-    forces: np.ndarray | None = None
-    stress: np.ndarray | None = None
-    extra: dict = field(default_factory=dict)
+    forces: np.ndarray | None = None  # (N, 3) N
+    stress: np.ndarray | None = None  # (E_own, 3, 3) Pa
+    deformation: np.ndarray | None = None  # (E_own, 3, 3) deformation gradients of the last evaluation
 
 
 class DEM:
     """Vertex dynamics of a tetrahedral mesh with a per-element material law."""
 
-    def __init__(self, mesh: TetMesh, law, dt_safety: float = 0.5, check_cfl: bool = True,
+    def __init__(self, mesh: TetMesh, law: MaterialLaw, dt_safety: float = 0.5, check_cfl: bool = True,
                  energy_limit_J: float | None = None, comm=None):
         from msdem.dem.parallel import SerialComm
 
@@ -104,7 +107,7 @@ class DEM:
         if self.comm.size > mesh.n_elements:
             raise ValueError(f"{self.comm.size} MPI ranks for {mesh.n_elements} elements: every rank needs one")
         self.owned = self.comm.owned(mesh.n_elements)  # this rank's element indices (all of them when serial)
-        n_law = getattr(law, "n", None)
+        n_law = law.n_elements
         if n_law is not None and n_law != len(self.owned):
             raise ValueError(f"rank {self.comm.rank}: the material law has {n_law} samples for "
                              f"{len(self.owned)} own elements")
@@ -162,7 +165,7 @@ class DEM:
                                   f"time step {self.dt:.3g} s, CFL estimate {self.dt_cfl:.3g} s")
         state.stress = self.law.stress(d, active)
         state.forces = self.forces(state.nodes, state.period, state.stress)
-        state.extra["deformation"] = d
+        state.deformation = d
 
     def initial_state(self) -> DEMState:
         s = DEMState(self.mesh.nodes.copy(), np.zeros_like(self.mesh.nodes), self.mesh.period.copy())
@@ -173,7 +176,7 @@ class DEM:
         return 0.5 * float(np.sum(self.mass[:, None] * state.velocities**2))
 
     def strain_energy(self, state: DEMState) -> float:
-        local = np.sum(self.law.energy_density(state.extra["deformation"]) * self.volume0)
+        local = np.sum(self.law.energy_density(state.deformation) * self.volume0)
         return float(self.comm.sum(np.array([local]))[0])
 
     def volume(self, state: DEMState) -> float:

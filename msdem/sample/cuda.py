@@ -1,7 +1,7 @@
 """CUDA back end of the atomic-sample engine (numba's built-in `numba.cuda`), same results as the CPU path.
 
-`CudaSampleBatch` has the constructor arguments, attributes and `relax()` dict of `SampleBatch`
-(msdem/sample/engine.py), so the DEM code switches back ends with one flag. Per relax call:
+`CudaSampleBatch` implements `SampleBackend` (msdem/sample/backend.py) as the CPU `SampleBatch`
+does, so the DEM code switches back ends with one flag. Per relax call:
 
 1. host → device: the cells D·Q·B of all samples, their inverses, the active mask (S×(9+9+1) numbers);
 2. `start` (one thread per sample): P = frac·cell, and the CPU skin criterion
@@ -34,11 +34,13 @@ GPU, or NUMBA_ENABLE_CUDASIM=1 set before Python starts (numba's CPU simulator, 
 from __future__ import annotations
 
 import math
+import sys
 
 import numba as nb
 import numpy as np
 
-from msdem.sample.engine import _ALPHA0, _F_ALPHA, _F_DEC, _F_INC, _N_MIN, SampleBatch
+from msdem.sample.backend import SampleBackend
+from msdem.sample.engine import _ALPHA0, _F_ALPHA, _F_DEC, _F_INC, _N_MIN
 from msdem.tersoff.kernel import _bond_order, _cutoff, _exp_term, build_neighbors
 from msdem.tersoff.params import TersoffParams
 from msdem.units import EV_PER_A3_TO_GPA, FORCE_PER_MASS_TO_A_PER_PS2, MASS_SI_AMU
@@ -59,11 +61,49 @@ def cuda_module(require_device: bool = True):
         except ImportError as exc:  # pragma: no cover - numba always ships numba.cuda up to now
             raise RuntimeError(f"msdem.sample.cuda: numba.cuda cannot be imported ({exc})") from None
         cuda = numba_cuda
+        if nb.config.ENABLE_CUDASIM:
+            _lock_simulator_shared_arrays()
     if require_device and not cuda.is_available():
         raise RuntimeError("msdem.sample.cuda: no usable CUDA GPU (numba.cuda.is_available() is False); "
                            "use the CPU SampleBatch, or set NUMBA_ENABLE_CUDASIM=1 before starting Python "
                            "to run numba's CUDA simulator")
     return cuda
+
+
+def _lock_simulator_shared_arrays() -> None:
+    """Make numba's CUDA simulator allocate a block's shared arrays under a lock.
+
+    The simulator (numba 0.68, `FakeCUDAShared.array`) runs each CUDA thread as a Python thread and
+    creates a shared array when the first thread reaches its line: look up (file, line), allocate if
+    absent, store, with no lock. Two threads preempted in between each get their own array, and the
+    block then computes silently wrong results (seen as CPU/CUDA mismatches "under load"). Same
+    lookup, keyed by the caller's (file, line) as the simulator's, inside one lock."""
+    import threading
+
+    from numba.core import types
+    from numba.cuda.simulator import kernelapi
+    from numba.np import numpy_support
+
+    shared = kernelapi.FakeCUDAShared
+    if getattr(shared.array, "locked", False):
+        return
+    unlocked = shared.array
+    lock = threading.Lock()
+
+    def array(self, shape, dtype):
+        if shape == 0:  # dynamic shared memory: one buffer made with the module, nothing to race for
+            return unlocked(self, shape, dtype)
+        frame = sys._getframe(1)
+        caller = (frame.f_code.co_filename, frame.f_lineno)
+        with lock:
+            res = self._allocations.get(caller)
+            if res is None:
+                dt = numpy_support.as_dtype(dtype) if isinstance(dtype, types.Type) else dtype
+                res = self._allocations[caller] = np.empty(shape, dt)
+        return res
+
+    array.locked = True
+    shared.array = array
 
 
 # ---- host side: neighbour builds of the flagged samples ------------------------------------------------
@@ -483,100 +523,71 @@ def compile_ptx(n_cells: int = 2, k: int = 16, cc=(9, 0)) -> dict:
                 for name, fn in _kernel_sources(natoms, k).items()}
 
 
-class CudaSampleBatch:
-    """`SampleBatch` on a CUDA GPU: same constructor, attributes and `relax()` results (to rounding).
+class CudaSampleBatch(SampleBackend):
+    """`SampleBatch` on a CUDA GPU: the `SampleBackend` interface, same results (to rounding).
 
     >>> batch = CudaSampleBatch(params, rotations, steps_per_launch=50)
     >>> out = batch.relax(deformations)                 # (S, 3, 3) deformation gradients D
     >>> out["stress_GPa"]                               # (S, 3, 3), tension positive, global frame
 
-    Beyond SampleBatch's arguments: `steps_per_launch` FIRE steps per kernel launch (the host checks
+    Beyond SampleBackend's arguments: `steps_per_launch` FIRE steps per kernel launch (the host checks
     after each launch whether a sample still runs), `max_registers` a cap on the FIRE kernel's
-    registers per thread (None: only the cap that lets a block fit an SM).
-
-    `frac` is a host copy of the resident fractional positions (assign a whole array to change them).
+    registers per thread (None: only the cap that lets a block fit an SM). `relax()` also returns
+    `launches`. Every device buffer starts zeroed.
     """
-
-    cells = SampleBatch.cells
-    reference_volume_A3 = SampleBatch.reference_volume_A3
 
     def __init__(self, params: TersoffParams, rotations, n_cells: int = 2, a_A: float | None = None,
                  fmax_eV_A: float = 1e-4, max_steps: int = 5000, skin_A: float = 0.5, dt_fs: float = 1.0,
                  dt_max_fs: float = 5.0, steps_per_launch: int = 50, max_registers: int | None = None):
-        from msdem.crystal import diamond_fractional
-        from msdem.properties import equilibrium_lattice_constant
-
-        rotations = np.ascontiguousarray(rotations, dtype=float).reshape(-1, 3, 3)
-        if n_cells < 1:
-            raise ValueError("n_cells must be >= 1")
         if n_cells > MAX_N_CELLS:
             raise ValueError(f"n_cells = {n_cells}: the CUDA back end holds a sample in one thread block, "
                              f"n_cells <= {MAX_N_CELLS} ({8 * MAX_N_CELLS ** 3} atoms); use SampleBatch")
         if steps_per_launch < 1:
             raise ValueError("steps_per_launch must be >= 1")
         self._cuda = cuda_module()
-        self.params = params
-        self.n_cells = n_cells
-        self.a_A = float(a_A) if a_A is not None else equilibrium_lattice_constant(params)[0]
-        self.rotations = rotations
-        self.basis = n_cells * self.a_A * np.eye(3)
-        self.fmax_eV_A = fmax_eV_A
-        self.max_steps = max_steps
-        self.skin_A = skin_A
-        self.dt_ps = dt_fs * 1e-3
-        self.dt_max_ps = dt_max_fs * 1e-3
         self.steps_per_launch = int(steps_per_launch)
         self.max_registers = max_registers
-        self._p = params.as_array()
-        frac0 = diamond_fractional(n_cells)
-        self.n_samples = len(rotations)
-        self.n_atoms = len(frac0)
-        self.total_steps = 0
-        self.mass_amu = MASS_SI_AMU * self.n_atoms
-        cu = self._cuda
+        super().__init__(params, rotations, n_cells, a_A, fmax_eV_A, max_steps, skin_A, dt_fs, dt_max_fs)
+
+    def _zeros(self, shape, dtype=np.float64):
+        """A zeroed device array (numba's device_array leaves its memory as it finds it)."""
+        return self._cuda.to_device(np.zeros(shape, dtype=dtype))
+
+    def _init_storage(self, frac: np.ndarray) -> None:
         s, n = self.n_samples, self.n_atoms
-        self._d_p = cu.to_device(self._p)
-        self._d_frac = cu.to_device(np.ascontiguousarray(np.broadcast_to(frac0, (s, n, 3))))
-        self._d_pos = cu.device_array((s, n, 3))
-        self._d_vel = cu.device_array((s, n, 3))
-        self._d_frc = cu.device_array((s, n, 3))
-        self._d_cells = cu.device_array((s, 3, 3))
-        self._d_inv = cu.device_array((s, 3, 3))
-        self._d_active = cu.device_array(s, dtype=np.uint8)
-        self._d_done = cu.device_array(s, dtype=np.uint8)
-        self._d_rebuild = cu.device_array(s, dtype=np.uint8)
-        self._d_running = cu.device_array(1, dtype=np.int32)
-        self._d_dt = cu.device_array(s)
-        self._d_alpha = cu.device_array(s)
-        self._d_npos = cu.device_array(s, dtype=np.int32)
-        self._d_steps = cu.device_array(s, dtype=np.int64)
-        self._d_fmax = cu.device_array(s)
-        self._d_energy = cu.device_array(s)
-        self._d_virial = cu.device_array((s, 3, 3))
-        self._alloc(16)
+        self._d_p = self._cuda.to_device(self._p)
+        self._d_frac = self._cuda.to_device(frac)
+        for name in ("pos", "vel", "frc"):
+            setattr(self, f"_d_{name}", self._zeros((s, n, 3)))
+        for name in ("cells", "inv", "virial"):
+            setattr(self, f"_d_{name}", self._zeros((s, 3, 3)))
+        for name in ("active", "done", "rebuild"):
+            setattr(self, f"_d_{name}", self._zeros(s, np.uint8))
+        for name in ("dt", "alpha", "fmax", "energy"):
+            setattr(self, f"_d_{name}", self._zeros(s))
+        self._d_running = self._zeros(1, np.int32)
+        self._d_npos = self._zeros(s, np.int32)
+        self._d_steps = self._zeros(s, np.int64)
 
     def _alloc(self, k: int) -> None:
-        """Device topology of width k; every sample is marked for a rebuild (as SampleBatch._alloc)."""
-        cu = self._cuda
         s, n = self.n_samples, self.n_atoms
         self.k = k
-        self._d_count = cu.to_device(np.zeros((s, n), dtype=np.int32))
-        self._d_nbr_j = cu.to_device(np.zeros((s, n, k), dtype=np.int32))
-        self._d_nbr_shift = cu.to_device(np.zeros((s, n, k, 3), dtype=np.int8))
-        self._d_ref_pos = cu.to_device(np.full((s, n, 3), 1e6))  # forces a build on first use
-        self._d_ref_cell = cu.to_device(np.zeros((s, 3, 3)))
-        self._d_tmax = cu.to_device(np.zeros(s))
+        self._d_count = self._zeros((s, n), np.int32)
+        self._d_nbr_j = self._zeros((s, n, k), np.int32)
+        self._d_nbr_shift = self._zeros((s, n, k, 3), np.int8)
+        self._d_ref_pos = self._cuda.to_device(np.full((s, n, 3), 1e6))  # forces a build on first use
+        self._d_ref_cell = self._zeros((s, 3, 3))
+        self._d_tmax = self._zeros(s)
         self._kern = _kernels(n, k, self.max_registers)
 
-    @property
-    def frac(self) -> np.ndarray:
-        """Fractional positions (S, N, 3) of all samples: a host copy of the device array."""
-        return self._d_frac.copy_to_host()
+    def _read(self, name: str) -> np.ndarray:
+        return getattr(self, f"_d_{name}").copy_to_host()
 
-    @frac.setter
-    def frac(self, value) -> None:
-        value = np.ascontiguousarray(value, dtype=float).reshape(self.n_samples, self.n_atoms, 3)
-        self._d_frac.copy_to_device(value)
+    def _write(self, name: str, value: np.ndarray) -> None:
+        target = getattr(self, f"_d_{name}")
+        if name == "nbr_shift" and value.size and np.abs(value).max() > _SHIFT_MAX:
+            raise ValueError(f"sample state: image shift {np.abs(value).max()} exceeds {_SHIFT_MAX}; use SampleBatch")
+        target.copy_to_device(np.ascontiguousarray(value, dtype=target.dtype))
 
     def _blocks(self, threads: int, per: int = 128) -> tuple:
         return (max(1, (threads + per - 1) // per), per)
@@ -595,7 +606,7 @@ class CudaSampleBatch:
                 return builds
             c = idx.size
             d_idx = cu.to_device(idx)
-            d_pos_c = cu.device_array((c, n, 3))
+            d_pos_c = self._zeros((c, n, 3))
             g, b = self._blocks(c * n)
             kern["gather"][g, b](d_idx, self._d_pos, d_pos_c)
             pos_c = d_pos_c.copy_to_host()
@@ -624,15 +635,7 @@ class CudaSampleBatch:
             builds[idx] = 1
             return builds
 
-    def relax(self, deformations, active=None) -> dict:
-        """Deform every (active) sample by D, relax from its warm start, return stress and diagnostics."""
-        d = np.asarray(deformations, float).reshape(-1, 3, 3)
-        det = np.linalg.det(d)
-        bad = np.flatnonzero(~(det > 0))
-        if bad.size:
-            raise ValueError(f"sample {bad[0]}: deformation gradient has det = {det[bad[0]]:.3g} <= 0")
-        active = np.ones(self.n_samples, dtype=np.bool_) if active is None else np.asarray(active, dtype=np.bool_)
-        cells = self.cells(d)
+    def _relax(self, cells: np.ndarray, active: np.ndarray) -> dict:
         self._d_cells.copy_to_device(cells)
         self._d_inv.copy_to_device(np.ascontiguousarray(np.linalg.inv(cells)))
         self._d_active.copy_to_device(active.astype(np.uint8))
@@ -658,15 +661,6 @@ class CudaSampleBatch:
         virial = self._d_virial.copy_to_host()
         vol = np.abs(np.linalg.det(cells))
         stress = 0.5 * (virial + np.transpose(virial, (0, 2, 1))) / vol[:, None, None] * EV_PER_A3_TO_GPA
-        energy = self._d_energy.copy_to_host() / self.n_atoms
-        fmax = self._d_fmax.copy_to_host()
-        steps = self._d_steps.copy_to_host()
-        off = ~active  # as the CPU path: zeros for the samples left alone
-        stress[off] = 0.0
-        energy[off] = 0.0
-        fmax[off] = 0.0
-        steps[off] = 0
-        self.total_steps += int(steps[active].sum())
-        return {"stress_GPa": stress, "energy_eV_per_atom": energy, "max_force_eV_per_A": fmax, "steps": steps,
-                "converged": fmax <= self.fmax_eV_A, "neighbor_builds": builds, "active": active,
-                "launches": launches}
+        return {"stress_GPa": stress, "energy_eV_per_atom": self._d_energy.copy_to_host() / self.n_atoms,
+                "max_force_eV_per_A": self._d_fmax.copy_to_host(), "steps": self._d_steps.copy_to_host(),
+                "neighbor_builds": builds, "launches": launches}

@@ -22,9 +22,8 @@ import math
 import numba as nb
 import numpy as np
 
-from msdem.crystal import diamond_fractional
+from msdem.sample.backend import SampleBackend
 from msdem.tersoff.kernel import build_neighbors, efv_core
-from msdem.tersoff.params import TersoffParams
 from msdem.units import EV_PER_A3_TO_GPA, FORCE_PER_MASS_TO_A_PER_PS2, MASS_SI_AMU
 
 # FIRE (Bitzek et al., PRL 97, 170201 (2006)) constants
@@ -146,79 +145,30 @@ def relax_batch(active, frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell,
                        dt0, dt_max, acc, out_stress, out_energy, out_fmax, out_steps, out_builds)
 
 
-class SampleBatch:
-    """All atomic samples of a mesh: one rotation each, warm-started relaxations, stresses.
+class SampleBatch(SampleBackend):
+    """The CPU back end (numba, parallel over samples); the interface is `SampleBackend`'s."""
 
-    >>> batch = SampleBatch(params, rotations)          # (S, 3, 3) lattice rotations Q
-    >>> out = batch.relax(deformations)                 # (S, 3, 3) deformation gradients D
-    >>> out["stress_GPa"]                               # (S, 3, 3), tension positive, global frame
-    """
-
-    def __init__(self, params: TersoffParams, rotations, n_cells: int = 2, a_A: float | None = None,
-                 fmax_eV_A: float = 1e-4, max_steps: int = 5000, skin_A: float = 0.5, dt_fs: float = 1.0,
-                 dt_max_fs: float = 5.0):
-        from msdem.properties import equilibrium_lattice_constant
-
-        rotations = np.ascontiguousarray(rotations, dtype=float).reshape(-1, 3, 3)
-        if n_cells < 1:
-            raise ValueError("n_cells must be >= 1")
-        self.params = params
-        self.n_cells = n_cells
-        self.a_A = float(a_A) if a_A is not None else equilibrium_lattice_constant(params)[0]
-        self.rotations = rotations
-        self.basis = n_cells * self.a_A * np.eye(3)
-        self.fmax_eV_A = fmax_eV_A
-        self.max_steps = max_steps
-        self.skin_A = skin_A
-        self.dt_ps = dt_fs * 1e-3
-        self.dt_max_ps = dt_max_fs * 1e-3
-        self._p = params.as_array()
-        frac0 = diamond_fractional(n_cells)
-        self.n_samples = len(rotations)
-        self.n_atoms = len(frac0)
-        self.frac = np.ascontiguousarray(np.broadcast_to(frac0, (self.n_samples, self.n_atoms, 3)).copy())
-        self._alloc(16)
-        self.total_steps = 0
-        self.mass_amu = MASS_SI_AMU * self.n_atoms
+    def _init_storage(self, frac: np.ndarray) -> None:
+        self._frac = frac.copy()
 
     def _alloc(self, k: int) -> None:
         s, n = self.n_samples, self.n_atoms
         self.k = k
-        self.count = np.zeros((s, n), dtype=np.int64)
-        self.nbr_j = np.zeros((s, n, k), dtype=np.int64)
-        self.nbr_shift = np.zeros((s, n, k, 3), dtype=np.int64)
-        self.ref_pos = np.full((s, n, 3), 1e6)  # forces a build on first use
-        self.ref_cell = np.zeros((s, 3, 3))
-        self.tmax = np.zeros(s)
+        self._count = np.zeros((s, n), dtype=np.int64)
+        self._nbr_j = np.zeros((s, n, k), dtype=np.int64)
+        self._nbr_shift = np.zeros((s, n, k, 3), dtype=np.int64)
+        self._ref_pos = np.full((s, n, 3), 1e6)  # forces a build on first use
+        self._ref_cell = np.zeros((s, 3, 3))
+        self._tmax = np.zeros(s)
 
-    _STATE = ("frac", "count", "nbr_j", "nbr_shift", "ref_pos", "ref_cell", "tmax", "k", "total_steps")
+    def _read(self, name: str) -> np.ndarray:
+        return getattr(self, f"_{name}").copy()
 
-    def state_dict(self) -> dict:
-        """Everything a resumed run needs to continue bit for bit (positions and neighbour topology)."""
-        return {k: (getattr(self, k).copy() if isinstance(getattr(self, k), np.ndarray) else getattr(self, k))
-                for k in self._STATE}
+    def _write(self, name: str, value: np.ndarray) -> None:
+        target = getattr(self, f"_{name}")
+        target[...] = value
 
-    def load_state_dict(self, state: dict) -> None:
-        for k in self._STATE:
-            setattr(self, k, state[k])
-
-    def cells(self, deformations) -> np.ndarray:
-        """Periodic cells (rows = lattice vectors) (D·Q·B)ᵀ of all samples."""
-        d = np.asarray(deformations, float).reshape(-1, 3, 3)
-        return np.ascontiguousarray(np.transpose(d @ self.rotations @ self.basis, (0, 2, 1)))
-
-    def reference_volume_A3(self) -> float:
-        return float(abs(np.linalg.det(self.basis)))
-
-    def relax(self, deformations, active=None) -> dict:
-        """Deform every (active) sample by D, relax from its warm start, return stress and diagnostics."""
-        d = np.asarray(deformations, float).reshape(-1, 3, 3)
-        det = np.linalg.det(d)
-        bad = np.flatnonzero(~(det > 0))
-        if bad.size:
-            raise ValueError(f"sample {bad[0]}: deformation gradient has det = {det[bad[0]]:.3g} <= 0")
-        active = np.ones(self.n_samples, dtype=np.bool_) if active is None else np.asarray(active, dtype=np.bool_)
-        cells = self.cells(d)
+    def _relax(self, cells: np.ndarray, active: np.ndarray) -> dict:
         s = self.n_samples
         stress = np.zeros((s, 3, 3))
         energy = np.zeros(s)
@@ -228,13 +178,12 @@ class SampleBatch:
         acc = FORCE_PER_MASS_TO_A_PER_PS2 / MASS_SI_AMU
         todo = active.copy()
         while True:
-            relax_batch(todo, self.frac, cells, self.count, self.nbr_j, self.nbr_shift, self.ref_pos, self.ref_cell,
-                        self.tmax, self._p, self.skin_A, self.fmax_eV_A, self.max_steps, self.dt_ps, self.dt_max_ps,
-                        acc, stress, energy, fmax, steps, builds)
+            relax_batch(todo, self._frac, cells, self._count, self._nbr_j, self._nbr_shift, self._ref_pos,
+                        self._ref_cell, self._tmax, self._p, self.skin_A, self.fmax_eV_A, self.max_steps, self.dt_ps,
+                        self.dt_max_ps, acc, stress, energy, fmax, steps, builds)
             todo = steps < 0
             if not todo.any():
                 break
             self._alloc(2 * self.k)  # neighbour arrays too small (strong compression): enlarge, retry
-        self.total_steps += int(steps[active].sum())
         return {"stress_GPa": stress, "energy_eV_per_atom": energy, "max_force_eV_per_A": fmax, "steps": steps,
-                "converged": fmax <= self.fmax_eV_A, "neighbor_builds": builds, "active": active}
+                "neighbor_builds": builds}

@@ -61,13 +61,13 @@ def write_vtu(path, mesh, state, stress=None) -> None:
 def _snapshot(state, law) -> dict:
     return {"nodes": state.nodes.copy(), "velocities": state.velocities.copy(), "period": state.period.copy(),
             "time_s": state.time_s, "step": state.step, "forces": state.forces.copy(), "stress": state.stress.copy(),
-            "deformation": state.extra["deformation"].copy(), "law": law.state_dict()}
+            "deformation": state.deformation.copy(), "law": law.state_dict()}
 
 
 def _restore(state, law, saved) -> None:
     state.nodes, state.velocities, state.period = saved["nodes"], saved["velocities"], saved["period"]
     state.time_s, state.step, state.forces, state.stress = saved["time_s"], saved["step"], saved["forces"], saved["stress"]
-    state.extra["deformation"] = saved["deformation"]
+    state.deformation = saved["deformation"]
     law.load_state_dict(saved["law"])
 
 
