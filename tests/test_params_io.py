@@ -1,6 +1,7 @@
 """LAMMPS .tersoff reading and writing, and the one-line errors for bad files."""
 
 import dataclasses
+import math
 import subprocess
 import sys
 
@@ -49,12 +50,14 @@ GOOD = "Si Si Si " + " ".join(str(x) for x in PAPER_TABLE2.as_array())
 def test_bad_files_give_one_line_errors(tmp_path, text, expect):
     path = tmp_path / "bad.tersoff"
     path.write_text(text)
-    with pytest.raises(InputError, match=None) as exc:
+    with pytest.raises(InputError) as exc:
         TersoffParams.from_lammps(path)
     assert expect in str(exc.value)
     assert str(path) in str(exc.value)
-    out = subprocess.run([sys.executable, "-m", "msdem.cli", "properties", str(path)], capture_output=True, text=True)
-    assert out.returncode == 2
+    written = tmp_path / "props.json"
+    out = subprocess.run([sys.executable, "-m", "msdem.cli", "properties", str(path), "--output", str(written)],
+                         capture_output=True, text=True)
+    assert out.returncode == 2 and out.stdout == "" and not written.exists()  # rejected: nothing printed or written
     assert out.stderr.strip().count("\n") == 0 and "Traceback" not in out.stderr
     assert expect in out.stderr
 
@@ -77,15 +80,42 @@ def test_parser_fuzz_never_crashes(tmp_path_factory, tokens):
         params = TersoffParams.from_lammps(path)
     except InputError as exc:
         assert "\n" not in str(exc)
-    else:
-        assert all(getattr(params, f) == getattr(params, f) for f in LAMMPS_FIELDS)
+    else:  # what the parser returns is a set validate() accepts
+        assert all(math.isfinite(getattr(params, f)) for f in LAMMPS_FIELDS)
+        assert params.validate() is params
 
 
-@settings(max_examples=100, deadline=None)
-@given(st.sampled_from(LAMMPS_FIELDS), st.floats(-10, 10))
+def physical(field: str, value: float, base: TersoffParams) -> bool:
+    """The admissible values of one field, the others as in `base` (Tersoff's form, LAMMPS's rules)."""
+    if not math.isfinite(value):
+        return False
+    if field in ("A", "B", "lam1", "lam2", "n", "c", "d"):
+        return value > 0
+    if field in ("beta", "gamma"):
+        return value >= 0
+    if field == "costheta0":
+        return abs(value) <= 1
+    if field == "m":
+        return value in (1.0, 3.0)
+    if field == "R":
+        return value > base.D
+    if field == "D":
+        return 0 < value < base.R
+    return True  # lam3
+
+
+EDGES = st.sampled_from([0.0, -0.0, 1.0, -1.0, 3.0, 1.0000001, -1.0000001, 0.15, 2.85, math.nan, math.inf, -math.inf])
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from(LAMMPS_FIELDS), st.one_of(st.floats(-10, 10), EDGES))
 def test_validation_of_single_fields(field, value):
-    changed = dataclasses.replace(SETS["paper_table2"], **{field: value})
-    try:
-        changed.validate()
-    except InputError as exc:
-        assert field in str(exc) or "R" in str(exc)
+    """An inadmissible value is rejected with its field named; an admissible one is accepted."""
+    base = SETS["paper_table2"]
+    changed = dataclasses.replace(base, **{field: value})
+    if physical(field, value, base):
+        assert changed.validate() is changed
+    else:
+        with pytest.raises(InputError) as exc:
+            changed.validate()
+        assert f"field {field} " in str(exc.value) or field in ("R", "D", "beta", "gamma") and field in str(exc.value)

@@ -1,8 +1,11 @@
 """Kill-and-resume: a DEM scene killed midway and resumed from its checkpoint gives the same
-result as an uninterrupted run."""
+result as an uninterrupted run, and the resumed run did start at the checkpoint's macro step
+(summary.json's resumed_from_step, the log's "resuming from" line; the steps before it were not
+computed again: the tension's progress log starts after them)."""
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -27,13 +30,25 @@ def _cmd(cfg, scene, outdir, *extra):
             "--potential", "config/potentials/paper_table2.tersoff", "--outdir", str(outdir), *extra]
 
 
+def progress(scene, log, step, macro_steps) -> bool:
+    """The progress lines of a run that computed macro steps step+1 .. macro_steps, and no others."""
+    if scene.startswith("tension"):  # a line per increment of deform_steps + stabilize_steps macro steps
+        sc = CONFIG["dem"]["scenes"][scene]
+        per = sc["deform_steps"] + sc["stabilize_steps"]
+        logged = [int(m) for m in re.findall(r"tension increment (\d+)/", log)]
+        return logged == list(range(step // per + 1, sc["increments"] + 1))
+    logged = [int(m) for m in re.findall(r"wave: macro step (\d+)/", log)]  # a line every 50 macro steps
+    return logged == list(range(50 * (step // 50 + 1), macro_steps + 1, 50))
+
+
 @pytest.mark.parametrize("scene,key", [("tension_small", "E_GPa"), ("plate_small", "measured_m_s")])
 def test_kill_and_resume_reproduces_uninterrupted_run(tmp_path, scene, key):
     cfg = tmp_path / "c.yaml"
     cfg.write_text(yaml.safe_dump(CONFIG))
     ref_dir, run_dir = tmp_path / "ref", tmp_path / "run"
-    subprocess.run(_cmd(cfg, scene, ref_dir), check=True, capture_output=True)
+    fresh = subprocess.run(_cmd(cfg, scene, ref_dir), check=True, capture_output=True, text=True).stderr
     ref = json.loads((ref_dir / "summary.json").read_text())
+    assert "resuming" not in fresh and progress(scene, fresh, 0, ref["macro_steps"]) and ref["resumed_from_step"] == 0
     proc = subprocess.Popen(_cmd(cfg, scene, run_dir, "--checkpoint-every", "5", "--resume"),
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt = run_dir / "checkpoint.pkl"
@@ -45,8 +60,14 @@ def test_kill_and_resume_reproduces_uninterrupted_run(tmp_path, scene, key):
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert ckpt.exists() and not (run_dir / "summary.json").exists()
-    subprocess.run(_cmd(cfg, scene, run_dir, "--checkpoint-every", "5", "--resume"), check=True, capture_output=True)
+    out = subprocess.run(_cmd(cfg, scene, run_dir, "--checkpoint-every", "5", "--resume"), check=True,
+                         capture_output=True, text=True)
     res = json.loads((run_dir / "summary.json").read_text())
+    resumed = [int(m) for m in re.findall(r"resuming from \S+ at macro step (\d+)", out.stderr)]
+    assert len(resumed) == 1, out.stderr[-3000:]
+    step = resumed[0]
+    assert 0 < step < ref["macro_steps"] and step % 5 == 0 and res["resumed_from_step"] == step
+    assert progress(scene, out.stderr, step, ref["macro_steps"])
     assert res[key] == pytest.approx(ref[key], rel=1e-12)
     assert res["macro_steps"] == ref["macro_steps"]
     assert not ckpt.exists()  # cleared after success

@@ -91,6 +91,7 @@ def run_tension(law, cells, size_nm, strain_max=1e-3, increments=5, deform_steps
     if checkpoint is not None and (saved := checkpoint.load()) is not None:
         g0, nu_pred, strain, sxx, syy, vol = saved["g"], saved["nu_pred"], saved["strain"], saved["sxx"], saved["syy"], saved["vol"]
         _restore(state, law, saved)
+    resumed_from_step = state.step  # 0 unless a checkpoint was loaded
     t0 = time.perf_counter()
     for g in range(g0, increments * per):
         inc, sub = divmod(g, per)
@@ -127,7 +128,7 @@ def run_tension(law, cells, size_nm, strain_max=1e-3, increments=5, deform_steps
         "elements": mesh.n_elements, "E_GPa": float(e_fit / 1e9), "nu": float(nu), "strain": strain.tolist(),
         "stress_xx_GPa": (sxx / 1e9).tolist(), "stress_lateral_GPa": (np.array(syy) / 1e9).tolist(),
         "volume_change": vol.tolist(), "dt_s": dem.dt, "dt_cfl_s": dem.dt_cfl, "macro_steps": state.step,
-        "wall_s": time.perf_counter() - t0, "density_kg_m3": law.density_kg_m3,
+        "wall_s": time.perf_counter() - t0, "density_kg_m3": law.density_kg_m3, "resumed_from_step": resumed_from_step,
     }
 
 
@@ -167,6 +168,7 @@ def run_wave(law, kind, cells, size_nm, velocity_m_s=1.0, travel_fraction=0.75, 
     if checkpoint is not None and (saved := checkpoint.load()) is not None:
         k0, series, frames = saved["k"], saved["series"], saved["frames"]
         _restore(state, law, saved)
+    resumed_from_step = state.step  # 0 unless a checkpoint was loaded
     for k in range(k0, n_steps + 1):
         t_mid = (k - 0.5) * dem.dt
         ramp = 0.5 * (1.0 - np.cos(np.pi * min(t_mid / tau, 1.0)))
@@ -205,4 +207,5 @@ def run_wave(law, kind, cells, size_nm, velocity_m_s=1.0, travel_fraction=0.75, 
         "arrival_s": arrivals[:, 1].tolist(), "dt_s": dem.dt, "dt_cfl_s": dem.dt_cfl, "macro_steps": n_steps,
         "wall_s": time.perf_counter() - t0, "plane_x_m": (planes * length / cells[0]).tolist(),
         "plane_velocity_m_s": series, "times_s": times, "frames": frames, "energy": None,
+        "resumed_from_step": resumed_from_step,
     }

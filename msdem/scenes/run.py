@@ -132,6 +132,7 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
         "unconverged_elements": int(counts[2]), "atom_steps": int(per_rank.sum()), "mpi_ranks": comm.size,
         "atom_steps_per_rank": [int(x) for x in per_rank],
         "dt_s": res["dt_s"], "dt_cfl_s": res["dt_cfl_s"], "macro_steps": res["macro_steps"],
+        "resumed_from_step": res["resumed_from_step"],
         "wall_s": time.perf_counter() - t0, "setup_s": setup_s,
     }
     if kind == "tension":
