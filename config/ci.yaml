@@ -16,6 +16,8 @@ dem:
   scenes:
     tension_48: {kind: tension, cells: [2, 2, 2], size_nm: [20, 20, 20], increments: 3}
     plate: {kind: plate, cells: [16, 2, 2], size_nm: [160, 20, 20], ramp_elements: 6}
+    rod: {kind: rod, cells: [16, 2, 2], size_nm: [160, 20, 20], ramp_elements: 6}
+    shear: {kind: shear, cells: [16, 2, 2], size_nm: [160, 20, 20], ramp_elements: 6}
 stability:
   candidates: 2
   steps: 1000
