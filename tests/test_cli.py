@@ -45,7 +45,7 @@ def test_rules_call_registered_commands():
 
 def test_parser_builds_without_heavy_imports():
     code = ("import sys, msdem.cli; msdem.cli.build_parser(); "
-            "print(' '.join(m for m in ('jax', 'matplotlib', 'xarray', 'lammps', 'phonopy', 'ase', 'pyscf') "
+            "print(' '.join(m for m in ('numba', 'scipy', 'jax', 'matplotlib', 'xarray', 'lammps', 'phonopy', 'ase', 'pyscf') "
             "if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
