@@ -25,7 +25,7 @@ def test_forces_are_minus_energy_gradient(params, rng):
             p1[i, k] += h
             p2[i, k] -= h
             fd[i, k] = -(engine.compute(p1, cell)[0] - engine.compute(p2, cell)[0]) / (2 * h)
-    assert np.max(np.abs(forces - fd)) < 1e-6
+    assert np.max(np.abs(forces - fd)) < 1e-7  # central differences, h = 1e-5 Å: 2e-8 observed
 
 
 def test_virial_is_strain_derivative(params, rng):
@@ -54,9 +54,10 @@ def test_numba_matches_jax(params, rng):
     g_pos, g_cell = jax.grad(tersoff_energy_jit, argnums=(1, 2))(p, pos, cell, nbr_j, shift, mask)
     # virial = Σ (∂E/∂d) ⊗ d = pos^T ∂E/∂pos + cell^T ∂E/∂cell (transposed, in our index order)
     w_j = np.asarray(g_pos).T @ pos + np.asarray(g_cell).T @ cell
-    assert abs(e_j - energy) < 1e-10 * abs(energy)
-    assert np.max(np.abs(-np.asarray(g_pos) - forces)) < 1e-10
-    assert np.max(np.abs(w_j - virial)) < 1e-9
+    # the same arithmetic in another order: round-off (observed 2e-15 relative, 1.3e-14 eV/Å, 4e-13 eV)
+    assert abs(e_j - energy) < 1e-13 * abs(energy)
+    assert np.max(np.abs(-np.asarray(g_pos) - forces)) < 5e-13
+    assert np.max(np.abs(w_j - virial)) < 2e-11
 
 
 def test_small_cell_equals_supercell(params, rng):
@@ -67,9 +68,10 @@ def test_small_cell_equals_supercell(params, rng):
     shifts = np.array([[i, j, k] for i in range(3) for j in range(3) for k in range(3)]) @ cell
     big = (pos[None, :, :] + shifts[:, None, :]).reshape(-1, 3)
     e3, f3, w3 = TersoffNumba(params).compute(big, 3 * cell)
-    assert abs(e3 / 27 - e1) < 1e-10 * abs(e1)
-    assert np.max(np.abs(f3[: len(pos)] - f1)) < 1e-10
-    assert np.max(np.abs(w3 / 27 - w1)) < 1e-9
+    # round-off (observed 2e-15 relative, 2.5e-14 eV/Å, 5e-14 eV)
+    assert abs(e3 / 27 - e1) < 1e-13 * abs(e1)
+    assert np.max(np.abs(f3[: len(pos)] - f1)) < 1e-12
+    assert np.max(np.abs(w3 / 27 - w1)) < 2e-12
 
 
 def test_neighbor_list_reuse_and_rebuild(rng):
@@ -102,20 +104,21 @@ def test_invariants(seed, shift, name):
     e_t, f_t, _ = TersoffNumba(params).compute(pos + np.asarray(shift), cell)
     q = random_rotation(rng)
     e_r, f_r, w_r = TersoffNumba(params).compute(pos @ q.T, cell @ q.T)
-    assert abs(e_t - e) < 1e-9 * abs(e)
-    assert np.max(np.abs(f_t - f)) < 1e-9
-    assert abs(e_r - e) < 1e-9 * abs(e)
-    assert np.max(np.abs(f_r - f @ q.T)) < 1e-9
-    assert np.max(np.abs(w_r - q @ w @ q.T)) < 1e-8
-    assert np.max(np.abs(f.sum(axis=0))) < 1e-9
-    assert np.max(np.abs(w - w.T)) < 1e-9
+    # exact invariances up to round-off (largest over the examples: 4e-15 relative in E, 2e-13 eV/Å, 2e-13 eV)
+    assert abs(e_t - e) < 2e-13 * abs(e)
+    assert np.max(np.abs(f_t - f)) < 1e-11
+    assert abs(e_r - e) < 2e-13 * abs(e)
+    assert np.max(np.abs(f_r - f @ q.T)) < 5e-12
+    assert np.max(np.abs(w_r - q @ w @ q.T)) < 1e-11
+    assert np.max(np.abs(f.sum(axis=0))) < 2e-13
+    assert np.max(np.abs(w - w.T)) < 5e-13
 
 
 def test_ideal_diamond_has_no_forces_and_cubic_stress(params):
     pos, cell = diamond_cell(5.5, 2)
     _, f, w = TersoffNumba(params).compute(pos, cell)
-    assert np.max(np.abs(f)) < 1e-12
-    assert np.allclose(w, w[0, 0] * np.eye(3), atol=1e-10)
+    assert np.max(np.abs(f)) < 5e-15  # round-off: 1.5e-16 eV/Å observed
+    assert np.max(np.abs(w - w[0, 0] * np.eye(3))) < 5e-13  # 7e-15 eV observed
 
 
 def test_bad_cell_is_rejected():

@@ -17,9 +17,11 @@ def test_energy_forces_stress_match_lammps(params, rng, n, trial):
     energy, forces, virial = TersoffNumba(params).compute(pos, cell)
     stress = virial / abs(np.linalg.det(cell)) * EV_PER_A3_TO_GPA
     e_l, f_l, s_l = lammps_energy_forces_stress(params, pos, cell)
-    assert abs(energy - e_l) <= 1e-9 * abs(e_l)
-    assert np.max(np.abs(forces - f_l)) < 1e-6
-    assert np.max(np.abs(stress - s_l)) < 1e-4
+    # round-off (observed 1.4e-15 relative, 1e-13 eV/Å); the stress differs by LAMMPS's metal nktv2p
+    # (1.6021765e6 bar per eV/Å³) against CODATA's 160.21766208 GPa: 7.5e-8 relative
+    assert abs(energy - e_l) <= 5e-14 * abs(e_l)
+    assert np.max(np.abs(forces - f_l)) < 5e-12
+    assert np.max(np.abs(stress - s_l)) < 5e-7 * np.max(np.abs(s_l))
 
 
 def test_triclinic_skewed_cell_matches_lammps(params, rng):
@@ -31,6 +33,6 @@ def test_triclinic_skewed_cell_matches_lammps(params, rng):
     pos = pos + 0.05 * rng.normal(size=pos.shape)
     energy, forces, virial = TersoffNumba(params).compute(pos, cell)
     e_l, f_l, s_l = lammps_energy_forces_stress(params, pos, cell)
-    assert abs(energy - e_l) <= 1e-9 * abs(e_l)
-    assert np.max(np.abs(forces - f_l)) < 1e-6
-    assert np.max(np.abs(virial / abs(np.linalg.det(cell)) * EV_PER_A3_TO_GPA - s_l)) < 1e-4
+    assert abs(energy - e_l) <= 5e-13 * abs(e_l)  # round-off: 1.6e-14 relative observed
+    assert np.max(np.abs(forces - f_l)) < 5e-11  # 7e-13 eV/Å observed
+    assert np.max(np.abs(virial / abs(np.linalg.det(cell)) * EV_PER_A3_TO_GPA - s_l)) < 5e-7 * np.max(np.abs(s_l))

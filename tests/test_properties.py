@@ -22,8 +22,8 @@ def test_paper_table2_reproduces_table1_calculated_column():
     for k in ELASTIC_KEYS:
         # the paper rounds (and truncates: B 97.47 -> 97, C44_0 113.8 -> 113): allow one unit
         assert abs(props[k] - PAPER_CALCULATED[k]) < 1.0, k
-    assert abs(props["a0"] - 5.429) < 0.002
-    assert abs(props["dE_da"]) < 1e-10
+    assert abs(props["a0"] - 5.429) < 5e-4  # printed to 0.001 Å (1.1e-5 Å off)
+    assert abs(props["dE_da"]) < 1e-13  # the equilibrium condition, to round-off (2.5e-15 observed)
 
 
 @pytest.mark.parametrize("name", sorted(SETS))
@@ -33,17 +33,17 @@ def test_exact_matches_finite_differences_and_lammps(name):
     a0 = exact["a0"]
     fd = finite_difference_properties(numba_energy_per_atom(params, a0), a0, step=1e-3)
     lmp = finite_difference_properties(lammps_energy_per_atom(params, a0), a0, step=1e-3)
-    assert abs(exact["Ec"] - lmp["Ec"]) < 1e-9
+    assert abs(exact["Ec"] - lmp["Ec"]) < 1e-13  # round-off: 1.8e-15 eV observed
     for k in ELASTIC_KEYS:
         assert abs(exact[k] - fd[k]) < 0.01, (k, exact[k], fd[k])
-        assert abs(exact[k] - lmp[k]) < 0.3, (k, exact[k], lmp[k])
+        assert abs(exact[k] - lmp[k]) < 0.01, (k, exact[k], lmp[k])  # the same differences as numba's: 1.2e-3 GPa
 
 
 def test_relaxation_lowers_c44_and_consistency(params):
     props = diamond_properties(params)
     assert props["C44"] < props["C44_0"]
-    assert abs(props["C11"] - props["C12"] - 2 * props["C_prime"]) < 1e-9
-    assert abs((props["C11"] + 2 * props["C12"]) / 3 - props["B"]) < 1e-9
+    assert abs(props["C11"] - props["C12"] - 2 * props["C_prime"]) < 5e-13  # identities: round-off, 1.4e-14 GPa
+    assert abs((props["C11"] + 2 * props["C12"]) / 3 - props["B"]) < 5e-13
 
 
 def test_properties_at_given_lattice_constant():
