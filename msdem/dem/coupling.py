@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from msdem.dem.model import max_wave_speed
+from msdem.polycrystal import cubic_tensor
 from msdem.sample.backend import SampleBackend
 from msdem.units import A3_M3, AMU_KG, EV_J, GPA_PA
 
@@ -22,15 +23,8 @@ def _copy(value):
 
 
 def cubic_stiffness_pa(c11_gpa, c12_gpa, c44_gpa) -> np.ndarray:
-    c = np.zeros((3, 3, 3, 3))
-    for i in range(3):
-        for j in range(3):
-            c[i, i, j, j] = c12_gpa
-        c[i, i, i, i] = c11_gpa
-        for j in range(3):
-            if i != j:
-                c[i, j, i, j] = c[i, j, j, i] = c44_gpa
-    return c * GPA_PA
+    """C_ijkl (3, 3, 3, 3) Pa of a cubic crystal in its cube axes, from C11, C12, C44 in GPa."""
+    return cubic_tensor(c11_gpa, c12_gpa, c44_gpa) * GPA_PA
 
 
 class SampleLaw:
