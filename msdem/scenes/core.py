@@ -21,6 +21,7 @@ import numpy as np
 
 from msdem.dem.mesh import box_mesh
 from msdem.dem.model import DEM
+from msdem.units import GPA_PA, NS_PER_S
 
 log = logging.getLogger(__name__)
 
@@ -40,8 +41,8 @@ def hill_average(c11, c12, c44) -> dict:
 
 
 def wave_speeds(b_gpa, g_gpa, e_gpa, density) -> dict:
-    return {"plate": float(np.sqrt((b_gpa + 4 * g_gpa / 3) * 1e9 / density)),
-            "rod": float(np.sqrt(e_gpa * 1e9 / density)), "shear": float(np.sqrt(g_gpa * 1e9 / density))}
+    return {"plate": float(np.sqrt((b_gpa + 4 * g_gpa / 3) * GPA_PA / density)),
+            "rod": float(np.sqrt(e_gpa * GPA_PA / density)), "shear": float(np.sqrt(g_gpa * GPA_PA / density))}
 
 
 def write_vtu(path, mesh, state, stress=None) -> None:
@@ -52,7 +53,7 @@ def write_vtu(path, mesh, state, stress=None) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     m = meshio.Mesh(state.nodes, [("tetra", mesh.tets)],
                     point_data={"displacement_m": state.nodes - mesh.nodes, "velocity_m_s": state.velocities},
-                    cell_data={"stress_GPa": [stress.reshape(-1, 9) / 1e9]})
+                    cell_data={"stress_GPa": [stress.reshape(-1, 9) / GPA_PA]})
     tmp = path.with_name(f".{path.name}.tmp.vtu")
     meshio.write(tmp, m)
     tmp.replace(path)
@@ -116,7 +117,7 @@ def run_tension(law, cells, size_nm, strain_max=1e-3, increments=5, deform_steps
                 progress(inc + 1, increments)
             if dem.comm.is_root:
                 log.info("tension increment %d/%d: strain %.2e, <sxx> %.4f GPa, dV/V %.3e", inc + 1, increments,
-                         strain[-1], sxx[-1] / 1e9, vol[-1])
+                         strain[-1], sxx[-1] / GPA_PA, vol[-1])
         if checkpoint is not None and checkpoint.due(g + 1):
             checkpoint.save({"g": g + 1, "nu_pred": nu_pred, "strain": strain, "sxx": sxx, "syy": syy, "vol": vol,
                              **_snapshot(state, law)})
@@ -125,8 +126,8 @@ def run_tension(law, cells, size_nm, strain_max=1e-3, increments=5, deform_steps
     dv = np.polyfit(strain, vol, 1)[0]
     nu = 0.5 * (1.0 - dv)
     return {
-        "elements": mesh.n_elements, "E_GPa": float(e_fit / 1e9), "nu": float(nu), "strain": strain.tolist(),
-        "stress_xx_GPa": (sxx / 1e9).tolist(), "stress_lateral_GPa": (np.array(syy) / 1e9).tolist(),
+        "elements": mesh.n_elements, "E_GPa": float(e_fit / GPA_PA), "nu": float(nu), "strain": strain.tolist(),
+        "stress_xx_GPa": (sxx / GPA_PA).tolist(), "stress_lateral_GPa": (np.array(syy) / GPA_PA).tolist(),
         "volume_change": vol.tolist(), "dt_s": dem.dt, "dt_cfl_s": dem.dt_cfl, "macro_steps": state.step,
         "wall_s": time.perf_counter() - t0, "density_kg_m3": law.density_kg_m3, "resumed_from_step": resumed_from_step,
     }
@@ -181,7 +182,7 @@ def run_wave(law, kind, cells, size_nm, velocity_m_s=1.0, travel_fraction=0.75, 
         if progress and k % 20 == 0:
             progress(k, n_steps)
         if k % 50 == 0 and dem.comm.is_root:
-            log.info("%s wave: macro step %d/%d, t = %.4g ns", kind, k, n_steps, state.time_s * 1e9)
+            log.info("%s wave: macro step %d/%d, t = %.4g ns", kind, k, n_steps, state.time_s * NS_PER_S)
         if vtu_dir is not None and k in frame_steps:
             stress = dem.comm.gather_elements(state.stress, dem.owned)  # collective: all elements' stresses
             if dem.comm.is_root:
