@@ -154,7 +154,7 @@ def table_benchmarks(src: dict) -> str:
     r = src["bench_samples"]
     b = r["result"]
     rows.append(f"| `{r['command']}`: {b['samples']} × {b['atoms_per_sample']}-atom samples, FIRE, "
-                f"{b['threads']} thread(s), mean {b['mean_fire_steps']:.0f} FIRE steps | "
+                f"{b['threads']} thread{'s' if b['threads'] != 1 else ''}, mean {b['mean_fire_steps']:.0f} FIRE steps | "
                 f"{_rate(b['msdem_atom_steps_per_s'])} | {_rate(b['lammps_atom_steps_per_s'])} "
                 f"| {b['ratio']:.2f} | {_meta(r)} |")
     return "\n".join(rows)
