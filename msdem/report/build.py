@@ -2,7 +2,7 @@
 
 Every number comes from this run's files: targets.json, fit.json, `msdem properties` of the
 potential used, the DEM scene summaries (their bounds and theoretical wave speeds, as the scenes
-computed them) and their netCDF series, the rule benchmarks. Optional parts (stability screen,
+computed them) and their netCDF series, the given rule benchmark TSVs. Optional parts (stability screen,
 numerics, time against error) are read only when their file is given.
 """
 
@@ -100,9 +100,10 @@ def _fig_wave(name: str, summary: dict, nc, reference: float, outdir: Path) -> s
     return fname
 
 
-def _rule_times(bench_dir) -> dict:
+def _rule_times(tsv_files) -> dict:
+    """{rule benchmark name: wall s} from the given `benchmark:` TSV files of Snakemake."""
     out = {}
-    for tsv in sorted(Path(bench_dir).glob("*.tsv")):
+    for tsv in sorted(Path(t) for t in tsv_files):
         with open(tsv) as fh:
             rows = list(csv.DictReader(fh, delimiter="\t"))
         if rows:
@@ -111,7 +112,7 @@ def _rule_times(bench_dir) -> dict:
 
 
 def build_report(targets_path, fit_path, properties_path, reference_path, scene_dirs, outdir,
-                 bench_dir="results/benchmarks/rules", convergence_png=None, stability_md=None,
+                 rule_times=(), convergence_png=None, stability_md=None,
                  numerics_json=None, time_vs_error_json=None) -> dict:
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
@@ -161,7 +162,7 @@ def build_report(targets_path, fit_path, properties_path, reference_path, scene_
         "waves": waves,
         "fit": {"loss": fit["loss"], "rms_rel_error": fit["rms_rel_error"], "paper_loss": fit["paper_loss"],
                 "paper_rms_rel_error": fit["paper_rms_rel_error"]},
-        "rule_wall_s": _rule_times(bench_dir),
+        "rule_wall_s": _rule_times(rule_times),
     }
     atomic_write_json(outdir / "summary.json", summary)
     text = _markdown(summary, targets, fit, props, paper_calc, macro, theory, figures)

@@ -13,7 +13,7 @@ def register(sub) -> None:
     p.add_argument("--reference", required=True)
     p.add_argument("--scenes", nargs="*", default=[], help="scene folders (with summary.json)")
     p.add_argument("--convergence", default=None)
-    p.add_argument("--benchmarks", default="results/benchmarks/rules")
+    p.add_argument("--rule-times", nargs="*", default=[], help="Snakemake benchmark TSVs of the rules (their wall times)")
     p.add_argument("--stability", default=None, help="results/stability/summary.md")
     p.add_argument("--numerics", default=None, help="results/benchmarks/stability.json")
     p.add_argument("--time-vs-error", default=None,
@@ -36,7 +36,7 @@ def register(sub) -> None:
 def _cmd_report(a) -> int:
     from msdem.report.build import build_report
 
-    build_report(a.targets, a.fit, a.properties, a.reference, a.scenes, a.outdir, a.benchmarks, a.convergence,
+    build_report(a.targets, a.fit, a.properties, a.reference, a.scenes, a.outdir, a.rule_times, a.convergence,
                  a.stability, a.numerics, a.time_vs_error)
     return 0
 

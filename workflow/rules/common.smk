@@ -60,3 +60,26 @@ def rank_threads(wildcards, threads, resources):
 def scene_dirs(wildcards, input):
     """The scenes' folders (results/dem/<scene>), for `msdem report --scenes`."""
     return " ".join(str(Path(s).parent) for s in input.scenes)
+
+
+def rule_benchmarks(wildcards):
+    """The `benchmark:` files whose wall times the report lists (declared, so none is read "when present")."""
+    bench = "results/benchmarks/rules"
+    return (
+        [
+            f"{bench}/fit.tsv",
+            f"{bench}/properties_paper.tsv",
+            f"{bench}/numerics_stress_tests.tsv",
+        ]
+        + (
+            expand(f"{bench}/fit_starts_{{chunk}}.tsv", chunk=range(FIT_CHUNKS))
+            if FIT_CHUNKS > 1
+            else []
+        )
+        + expand(
+            f"{bench}/stability_md_{{cand}}_{{bc}}.tsv",
+            cand=screened_candidates(),
+            bc=BCS,
+        )
+        + expand(f"{bench}/dem_{{scene}}.tsv", scene=SCENES)
+    )

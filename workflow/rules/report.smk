@@ -27,6 +27,7 @@ rule report:
         scenes=expand("results/dem/{scene}/summary.json", scene=SCENES),
         stability="results/stability/summary.md",
         numerics="results/benchmarks/stability.json",
+        rule_times=rule_benchmarks,
     output:
         md="results/report/report.md",
         summary="results/report/summary.json",
@@ -45,5 +46,5 @@ rule report:
     shell:
         "msdem report --targets {input.targets} --fit {input.fit} --properties {input.properties} "
         "--reference {input.reference} --scenes {params.scene_dirs} --convergence {input.convergence} "
-        "--stability {input.stability} --numerics {input.numerics} "
+        "--stability {input.stability} --numerics {input.numerics} --rule-times {input.rule_times} "
         "--outdir results/report > {log} 2>&1 && mkdir -p {output.figures} && cp results/report/*.png {output.figures}/"
