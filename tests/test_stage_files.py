@@ -94,3 +94,55 @@ def test_the_rules_read_the_one_list_of_boundary_conditions():
     assert "from msdem.stability import BCS" in common
     for path in ("Snakefile", "workflow/rules/stability.smk", "workflow/rules/common.smk"):
         assert '"xyz", "xy"' not in open(path).read(), path
+
+
+def _fake_run(tmp_path, bounds):
+    """The files `msdem report` reads, with scene bounds that are not those of the properties JSON."""
+    import xarray as xr
+
+    from msdem.tersoff.params import LAMMPS_FIELDS
+
+    keys = ("Ec", "B", "C_prime", "C11", "C12", "C44_0", "C44")
+    table1 = {"a0": 5.431, "Ec": -4.63, "B": 99.0, "C_prime": 51.0, "C11": 167.0, "C12": 65.0, "C44_0": 106.0,
+              "C44": 81.0}
+    (tmp_path / "targets.json").write_text(json.dumps({"values": table1}))
+    fit = {"loss": 1e-25, "rms_rel_error": 1e-12, "paper_loss": 1e-3, "paper_rms_rel_error": 0.03,
+           "properties": {k: table1[k] for k in keys}, "parameters": {k: getattr(PAPER_TABLE2, k) for k in LAMMPS_FIELDS},
+           "family": {"distinct_exact_candidates": 1, "starts": 1}}
+    (tmp_path / "fit.json").write_text(json.dumps(fit))
+    (tmp_path / "props.json").write_text(json.dumps({**table1, "potential": POTENTIAL}))
+    dirs = []
+    for name, b in bounds.items():
+        d = tmp_path / name
+        d.mkdir()
+        theory = {avg: {"plate": 9000.0, "rod": 8300.0, "shear": 5300.0} for avg in b}
+        (d / "summary.json").write_text(json.dumps({"scene": name, "kind": "tension", "elements": 48, "E_GPa": 160.0,
+                                                    "nu": 0.22, "wall_s": 1.0, "density_kg_m3": 2329.0, "bounds": b,
+                                                    "theory_bounds_m_s": theory, "theory_m_s": theory["hill"]}))
+        xr.Dataset({"stress_xx": ("increment", [0.0, 0.16]), "volume_change": ("increment", [0.0, 5.6e-4])},
+                   coords={"strain": ("increment", [0.0, 1e-3])}).to_netcdf(d / f"{name}.nc")
+        dirs.append(d)
+    return dirs
+
+
+def _avg(e):
+    return {"E_GPa": e, "nu": 0.25, "G_GPa": e / 2.5, "B_GPa": e / 1.5}
+
+
+def test_the_report_uses_the_scenes_bounds_and_refuses_scenes_that_disagree(tmp_path):
+    from msdem.errors import InputError
+    from msdem.report.build import build_report
+
+    bounds = {"voigt": _avg(150.0), "reuss": _avg(140.0), "hill": _avg(145.0)}  # not Table 1's constants
+    dirs = _fake_run(tmp_path, {"t1": bounds})
+    summary = build_report(tmp_path / "targets.json", tmp_path / "fit.json", tmp_path / "props.json",
+                           "config/reference/silicon.yaml", dirs, tmp_path / "out")
+    assert summary["bounds"] == bounds and summary["hill"] == bounds["hill"]
+    assert summary["rule_wall_s"] == {}  # no benchmark file given: none read
+    assert "| E (GPa), t1 (48 el.) | 160.00 | 145.00 | 150.00 | 140.00 |" in (tmp_path / "out" / "report.md").read_text()
+    other = tmp_path / "second"
+    other.mkdir()
+    dirs = _fake_run(other, {"t1": bounds, "t2": {**bounds, "hill": _avg(146.0)}})
+    with pytest.raises(InputError, match="t2: its bounds differ from t1's"):
+        build_report(other / "targets.json", other / "fit.json", other / "props.json",
+                     "config/reference/silicon.yaml", dirs, other / "out")
