@@ -27,8 +27,8 @@ def test_loss_of_paper_set_matches_hand_evaluation(loss):
     terms = [((props[k] - TARGETS[k]) / TARGETS[k]) ** 2 for k in ("Ec", "B", "C_prime", "C11", "C12", "C44_0", "C44")]
     expect = (sum(terms) + props["dE_da"] ** 2) / 8.0
     rep = loss.report(loss.u_of_params(PAPER_TABLE2))
-    assert rep["loss"] == pytest.approx(expect, rel=1e-10)
-    assert rep["rms_rel_error"] == pytest.approx(np.sqrt(np.mean(terms)), rel=1e-10)
+    assert rep["loss"] == pytest.approx(expect, rel=2e-12)  # round-off: 5e-14 relative observed
+    assert rep["rms_rel_error"] == pytest.approx(np.sqrt(np.mean(terms)), rel=1e-12)  # 2e-14
     assert 0.030 < rep["rms_rel_error"] < 0.036  # the paper's set misses Table 1's targets by ~3.3 %
 
 
@@ -48,10 +48,10 @@ def test_forward_reverse_and_finite_difference_gradients_agree(loss, rng):
     v_f, g_f = loss.value_and_grad_fwd(u)
     v_r, g_r = loss.value_and_grad_rev(u)
     assert float(v_f) == pytest.approx(float(v_r), rel=1e-14)
-    assert np.allclose(g_f, g_r, rtol=1e-9, atol=1e-15)
+    assert np.allclose(g_f, g_r, rtol=2e-12, atol=1e-15)  # round-off: 5e-14 relative observed
     h = 1e-6
     fd = np.array([(float(loss.value(u + h * e)) - float(loss.value(u - h * e))) / (2 * h) for e in np.eye(len(u))])
-    assert np.allclose(g_f, fd, rtol=1e-5, atol=1e-10)
+    assert np.allclose(g_f, fd, rtol=1e-8, atol=1e-10)  # central differences: 1.1e-9 relative observed
 
 
 # an exact fit found by a multistart run (seed 0), rounded to 4-6 digits: a start near its basin
@@ -73,16 +73,16 @@ def test_lbfgsb_reaches_an_exact_fit_and_properties_agree(loss, tmp_path, rng):
 
     props = diamond_properties(TersoffParams.from_lammps(path), TARGETS["a0"])
     for k in ("Ec", "B", "C_prime", "C11", "C12", "C44_0", "C44"):
-        assert props[k] == pytest.approx(TARGETS[k], rel=1e-8)
-    assert abs(props["a0"] - TARGETS["a0"]) < 1e-8  # ∂E/∂a = 0 at a*: a* is the equilibrium
+        assert props[k] == pytest.approx(TARGETS[k], rel=1e-10)  # the fit converged: 6e-12 relative observed
+    assert abs(props["a0"] - TARGETS["a0"]) < 1e-11  # ∂E/∂a = 0 at a*: a* is the equilibrium (7e-13 Å)
     from msdem.lammps_runner import lammps_energy_per_atom
     from msdem.properties import finite_difference_properties
 
     lmp = finite_difference_properties(lammps_energy_per_atom(TersoffParams.from_lammps(path), TARGETS["a0"]),
                                        TARGETS["a0"], step=1e-3)
     for k in ("B", "C_prime", "C11", "C12", "C44_0", "C44"):
-        assert abs(lmp[k] - rep["properties"][k]) < 0.3, k
-    assert abs(lmp["Ec"] - rep["properties"]["Ec"]) < 1e-9
+        assert abs(lmp[k] - rep["properties"][k]) < 0.01, k  # differences of step 1e-3: 2.8e-3 GPa observed
+    assert abs(lmp["Ec"] - rep["properties"]["Ec"]) < 1e-13  # round-off: 9e-16 eV observed
     rank = local_rank(loss, best.x)
     assert rank["family_dimension"] >= 4  # 10 variables, 6 independent targets: a family of exact fits
 

@@ -24,7 +24,8 @@ def test_config_time_step_factor_must_be_below_one():
 
 def test_long_linear_run_has_no_drift():
     res = st.long_run_linear(steps=2000)
-    assert abs(res["drift_first_to_last_tenth"]) < 0.01 and res["max_abs_rel_energy_error"] < 0.2
+    # velocity Verlet: the energy oscillates (13 % at this step) without drifting (-3.6e-4 observed)
+    assert abs(res["drift_first_to_last_tenth"]) < 2e-3 and res["max_abs_rel_energy_error"] < 0.2
 
 
 def test_large_strain_softening_and_clean_continuation():

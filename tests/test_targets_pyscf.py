@@ -31,20 +31,21 @@ def test_eos_fit_recovers_synthetic_birch_murnaghan():
     e0, b0, bp, v0 = -5.42, 99.0 / EV_PER_A3_TO_GPA, 4.2, 20.02
     vols = v0 * (1.0 + np.linspace(-0.06, 0.06, 7)) * 1.01  # minimum off the centre of the scan
     fit = dft.fit_eos(vols, birch_murnaghan(vols, e0, b0, bp, v0))
-    assert fit["B_GPa"] == pytest.approx(99.0, rel=1e-7)
-    assert fit["V0_A3"] == pytest.approx(v0, rel=1e-9)
-    assert fit["E0_eV"] == pytest.approx(e0, abs=1e-10)
-    assert fit["B_prime"] == pytest.approx(bp, rel=1e-5)
-    assert fit["a0_A"] == pytest.approx((8 * v0) ** (1 / 3), rel=1e-9)
+    # exact data: round-off only (observed 5e-15, 7e-16, 0, 5e-15, 2e-16 relative)
+    assert fit["B_GPa"] == pytest.approx(99.0, rel=5e-13)
+    assert fit["V0_A3"] == pytest.approx(v0, rel=5e-14)
+    assert fit["E0_eV"] == pytest.approx(e0, abs=1e-13)
+    assert fit["B_prime"] == pytest.approx(bp, rel=5e-13)
+    assert fit["a0_A"] == pytest.approx((8 * v0) ** (1 / 3), rel=1e-14)
 
 
 def test_curvature_and_parabola_are_exact_for_polynomials():
     x = dft.strain_grid(2, 0.02)
     assert x.tolist() == pytest.approx([-0.02, -0.01, 0.0, 0.01, 0.02])
     e = -5.0 + 0.5 * 13.0 * x**2 + 7.0 * x**3 - 40.0 * x**4
-    assert dft.curvature(x, e) == pytest.approx(13.0, rel=1e-9)
+    assert dft.curvature(x, e) == pytest.approx(13.0, rel=5e-12)  # round-off / h²: 6e-14 observed
     x3 = dft.strain_grid(1, 0.01)
-    assert dft.curvature(x3, 2.0 + 0.5 * 9.0 * x3**2) == pytest.approx(9.0, rel=1e-9)
+    assert dft.curvature(x3, 2.0 + 0.5 * 9.0 * x3**2) == pytest.approx(9.0, rel=2e-11)  # 3.6e-13 observed
     u = np.array([-0.01, 0.0, 0.01])
     us, es = dft.parabola_minimum(u, 1.0 + 3.0 * (u - 0.004) ** 2)
     assert us == pytest.approx(0.004) and es == pytest.approx(1.0)
@@ -62,7 +63,7 @@ def test_deformations_are_those_of_msdem_properties():
         cell, pos = dft.diamond_geometry(a, f, u_z_A=0.02)
         assert np.allclose(cell, a * dft.PRIM_CELL @ f.T)
         assert np.allclose(pos[1], (a * np.array([0.25, 0.25, 0.25]) + [0, 0, 0.02]) @ f.T)
-        assert abs(np.linalg.det(cell)) == pytest.approx(a**3 / 4)  # both strains conserve the volume
+        assert abs(np.linalg.det(cell)) == pytest.approx(a**3 / 4, rel=1e-13)  # both strains conserve the volume
     assert dft.geometry_key(cell, pos) == dft.geometry_key(cell + 1e-13, pos)
     assert dft.geometry_key(cell, pos) != dft.geometry_key(cell, pos + [0, 0, 1e-6])
 
