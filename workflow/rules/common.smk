@@ -34,10 +34,34 @@ def screened_candidates(wildcards=None):
     return names + ["paper"]
 
 
+def screen_records(wildcards):
+    """Every run record of the screen: MD under each boundary condition, phonons, transferability."""
+    cands = screened_candidates()
+    return expand(
+        "results/stability/runs/{cand}.md.{bc}.json", cand=cands, bc=BCS
+    ) + expand(
+        "results/stability/runs/{cand}.{kind}.json",
+        cand=cands,
+        kind=["phonons", "transfer"],
+    )
+
+
+def screened_potentials(wildcards):
+    """The .tersoff files of the screened candidates (the winner is copied from one of them)."""
+    return [potential_of(c) for c in screened_candidates()]
+
+
+def potential_of(cand):
+    """The .tersoff file of a screened candidate: the paper's set, or a fit candidate."""
+    return (
+        config["potential"]
+        if cand == "paper"
+        else f"results/fit/candidates/{cand}.tersoff"
+    )
+
+
 def candidate_potential(wildcards):
-    if wildcards.cand == "paper":
-        return config["potential"]
-    return f"results/fit/candidates/{wildcards.cand}.tersoff"
+    return potential_of(wildcards.cand)
 
 
 def mpi_launcher(wildcards, resources):

@@ -75,16 +75,8 @@ rule stability_select:
     """Among stable candidates within the loss tolerance of the best, the most transferable wins."""
     input:
         candidates="results/stability/candidates.json",
-        runs=lambda wc: expand(
-            "results/stability/runs/{cand}.md.{bc}.json",
-            cand=screened_candidates(),
-            bc=BCS,
-        )
-        + expand(
-            "results/stability/runs/{cand}.{kind}.json",
-            cand=screened_candidates(),
-            kind=["phonons", "transfer"],
-        ),
+        runs=screen_records,
+        potentials=screened_potentials,
     output:
         best="results/stability/best.tersoff",
         summary="results/stability/summary.json",
