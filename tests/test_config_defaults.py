@@ -67,7 +67,8 @@ def test_scene_defaults_are_the_documented_values():
                                            "ramp_elements": 6}}}, "dem")
     t, p = dem["scenes"]["t"], dem["scenes"]["p"]
     assert (t["strain_max"], t["increments"], t["deform_steps"], t["stabilize_steps"], t["damping"]) == \
-        (1e-3, 5, 2, 30, 0.05)
+        (1e-3, 2, 2, 0, 0.2)
+    assert (t["max_stabilize_steps"], t["residual_force_rel"], t["kinetic_energy_rel"]) == (5000, 1e-3, 1e-6)
     assert (p["velocity_m_s"], p["travel_fraction"], p["ramp_elements"], p["seed"]) == (1.0, 0.75, 6, None)
     assert dem["sample"] == {"cells": 2, "fmax_eV_A": 1e-4, "skin_A": 0.5}
     assert dem["coupling"] == {"mode": "full", "tol": 1e-4}
@@ -90,9 +91,9 @@ def test_a_given_fft_mesh_makes_the_cutoff_default_null():
 
 
 def test_invalid_values_are_rejected_with_the_key_named():
-    with pytest.raises(InputError, match=r"^dem.scenes.t.increments: 1 is less than the minimum of 2$"):
+    with pytest.raises(InputError, match=r"^dem.scenes.t.increments: 0 is less than the minimum of 1$"):
         block_settings({"scenes": {"t": {"kind": "tension", "cells": [1, 1, 1], "size_nm": [1, 1, 1],
-                                         "increments": 1}}}, "dem")
+                                         "increments": 0}}}, "dem")
     with pytest.raises(InputError, match=r"^c.yaml: dem.checkpoint_every: -1 is less than the minimum of 0$"):
         validate({"dem": {"checkpoint_every": -1}}, "config.schema.yaml", "c.yaml")
     with pytest.raises(InputError, match="stability.loss_tolerance: -0.1 is less than the minimum of 0"):

@@ -108,19 +108,26 @@ def test_tension_with_linear_law():
     assert abs(res["nu"] - NU) < 0.005
 
 
-def test_coupled_tension_with_atomic_samples():
-    """48 elements with 64-atom samples and the paper's potential: E and ν near the Hill average."""
+def test_coupled_tension_equals_the_linear_law_on_the_same_mesh():
+    """48 elements with atomic samples (paper's potential, 8-atom samples: at 0 K and homogeneous D
+    identical to 64 atoms) against the static homogenization of the same mesh with each element's
+    rotated relaxed cubic C (msdem.dem.homogenize): the quasi-static criterion and the symmetric
+    ±1e-3 sweep leave the fourth-order response only (observed: E 4.8e-5 relative, ν 2e-5)."""
+    from msdem.dem.homogenize import rotate_stiffness, uniaxial_moduli
+    from msdem.polycrystal import cubic_tensor
     from msdem.properties import diamond_properties
     from msdem.scenes.run import build_sample_law, dem_settings
     from msdem.tersoff import PAPER_TABLE2
 
     props = diamond_properties(PAPER_TABLE2)
     cubic = (props["C11"], props["C12"], props["C44"])
-    hill = hill_average(*cubic)
-    law = build_sample_law(PAPER_TABLE2, 48, dem_settings({}), 3, cubic)
-    res = run_tension(law, (2, 2, 2), (20, 20, 20), increments=3)
-    assert hill["reuss"]["E_GPa"] * 0.97 < res["E_GPa"] < hill["voigt"]["E_GPa"] * 1.03
-    assert abs(res["nu"] - hill["hill"]["nu"]) < 0.03
+    law = build_sample_law(PAPER_TABLE2, 48, dem_settings({"sample": {"cells": 1}}), 3, cubic, a_A=props["a0"])
+    res = run_tension(law, (2, 2, 2), (20, 20, 20))
+    mesh = box_mesh((2, 2, 2), 2e-8 * np.ones(3), periodic=(True, False, False))
+    static = uniaxial_moduli(mesh, rotate_stiffness(cubic_tensor(*cubic) * 1e9, law.batch.rotations))
+    assert res["E_GPa"] == pytest.approx(static["E_GPa"], rel=1e-4)
+    assert res["nu"] == pytest.approx(static["nu"], abs=1e-4)
+    assert res["unstabilized_increments"] == 0 and res["lateral_stress_max_GPa"] < 1e-3
     assert abs(law.density_kg_m3 - 2331.7) < 1.0  # 8 Si atoms per a0^3, a0 = 5.429 Å
 
 

@@ -229,7 +229,9 @@ def test_two_ranks_match_the_serial_run(tmp_path, scene, partition):
     b = xr.load_dataset(tmp_path / "mpi" / f"{scene}.nc")
     for name in a.data_vars:
         x, y = a[name].values, b[name].values
-        scale = np.max(np.abs(x)) or 1.0
+        # round-off relative to the scene's stress (the lateral stress of free faces is ~0 itself)
+        ref = a["stress_xx"].values if name.startswith("stress") else x
+        scale = np.max(np.abs(ref)) or 1.0
         assert np.max(np.abs(x - y)) <= 1e-10 * scale, name
     key = "E_GPa" if scene.startswith("tension") else "measured_m_s"
     assert dist[key] == pytest.approx(serial[key], rel=1e-10)

@@ -19,7 +19,8 @@ CONFIG = {
     "targets": {"source": "tabulated"},
     "dem": {"seed": 2, "sample": {"cells": 1, "fmax_eV_A": 1e-6},
             "scenes": {"tension_small": {"kind": "tension", "cells": [2, 2, 2], "size_nm": [20, 20, 20],
-                                         "increments": 3, "deform_steps": 2, "stabilize_steps": 30},
+                                         "increments": 1, "deform_steps": 2, "stabilize_steps": 30,
+                                         "max_stabilize_steps": 30},  # a fixed 32 steps per increment
                        "plate_small": {"kind": "plate", "cells": [12, 2, 2], "size_nm": [120, 20, 20],
                                        "ramp_elements": 4}}},
 }
@@ -36,7 +37,7 @@ def progress(scene, log, step, macro_steps) -> bool:
         sc = CONFIG["dem"]["scenes"][scene]
         per = sc["deform_steps"] + sc["stabilize_steps"]
         logged = [int(m) for m in re.findall(r"tension increment (\d+)/", log)]
-        return logged == list(range(step // per + 1, sc["increments"] + 1))
+        return logged == list(range(step // per + 1, 3 * sc["increments"] + 1))  # up, then down to -strain_max
     logged = [int(m) for m in re.findall(r"wave: macro step (\d+)/", log)]  # a line every 50 macro steps
     return logged == list(range(50 * (step // 50 + 1), macro_steps + 1, 50))
 

@@ -402,8 +402,8 @@ def test_cpu_checkpoint_resumes_on_cuda(suite):
 
 
 # ---- a scene through the CLI -------------------------------------------------------------------------------
-SCENE = {"kind": "tension", "cells": [1, 1, 1], "size_nm": [10, 10, 10], "strain_max": 1e-3, "increments": 2,
-         "deform_steps": 1, "stabilize_steps": 3}  # 6 elements, 8 macro steps
+SCENE = {"kind": "tension", "cells": [1, 1, 1], "size_nm": [10, 10, 10], "strain_max": 1e-3, "increments": 1,
+         "deform_steps": 1, "stabilize_steps": 3, "max_stabilize_steps": 3}  # 6 elements, 3 increments of 4 macro steps
 
 
 def _scene_cmd(tmp_path, backend, outdir, *extra):

@@ -15,8 +15,8 @@ from msdem.tersoff import PAPER_TABLE2
 POTENTIAL = "config/potentials/paper_table2.tersoff"
 SCENE_CONFIG = {
     "dem": {"seed": 3, "sample": {"cells": 1},
-            "scenes": {"t": {"kind": "tension", "cells": [1, 1, 1], "size_nm": [10, 10, 10], "increments": 2,
-                             "deform_steps": 1, "stabilize_steps": 2}}},
+            "scenes": {"t": {"kind": "tension", "cells": [1, 1, 1], "size_nm": [10, 10, 10], "increments": 1,
+                             "deform_steps": 1, "stabilize_steps": 2, "max_stabilize_steps": 2}}},
 }
 #: runs `msdem dem-scene` in this interpreter, then reports which JAX modules were imported
 RUN_AND_LIST = ("import sys; from msdem.cli import main; rc = main(sys.argv[1:]); "

@@ -72,30 +72,53 @@ def _restore(state, law, saved) -> None:
     law.load_state_dict(saved["law"])
 
 
-def run_tension(law, cells, size_nm, strain_max=1e-3, increments=5, deform_steps=2, stabilize_steps=30,
-                damping=0.05, dt_safety=0.5, progress=None, checkpoint=None, comm=None) -> dict:
-    """Periodic along x, stretched quasi-statically (deform a few steps at constant speed, then
-    stabilize with damping), lateral faces free. E and ν from linear fits of ⟨σ_xx⟩ and V/V0 − 1
-    against the applied strain."""
+def tension_path(strain_max: float, increments: int) -> np.ndarray:
+    """Target strains of the quasi-static tension: up to +strain_max in `increments` steps, then down
+    to −strain_max in 2·increments (the fit uses this symmetric sweep, so the even-order terms of
+    σ(ε) and V(ε), third-order elastic constants included, drop out of E and ν)."""
+    d = strain_max / increments
+    up = d * np.arange(1, increments + 1)
+    down = d * np.arange(increments - 1, -increments - 1, -1)
+    return np.concatenate([up, down])
+
+
+def run_tension(law, cells, size_nm, strain_max=1e-3, increments=2, deform_steps=2, stabilize_steps=0,
+                damping=0.2, residual_force_rel=1e-3, kinetic_energy_rel=1e-6, max_stabilize_steps=5000,
+                dt_safety=0.5, progress=None, checkpoint=None, comm=None) -> dict:
+    """Periodic along x, stretched quasi-statically, lateral faces free (`tension_path`: up to
+    +strain_max, then down to −strain_max). Each increment: `deform_steps` macro steps at constant
+    period speed (nodes mapped affinely with the last measured Poisson contraction), then damped
+    steps, at least `stabilize_steps`, until the largest nodal force is below residual_force_rel ×
+    the force one increment induces (ρc²·Δε·A, c the largest wave speed, A the mean face area) and the
+    kinetic energy below kinetic_energy_rel × the strain energy of one increment (½ρc²Δε²V). E and ν
+    from line fits of ⟨σ_xx⟩ and V/V0 − 1 over the symmetric sweep +strain_max → −strain_max."""
     mesh = box_mesh(cells, np.asarray(size_nm) * NM, periodic=(True, False, False))
     dem = DEM(mesh, law, dt_safety=dt_safety, comm=comm)
     state = dem.initial_state()
     lx0 = mesh.period[0]
     v0 = dem.volume(state)
+    targets = tension_path(strain_max, increments)
     d_eps = strain_max / increments
-    rate = d_eps * lx0 / (deform_steps * dem.dt)  # m/s: the period stretches at constant speed
+    modulus = law.density_kg_m3 * law.max_wave_speed() ** 2  # Pa, the stiffest longitudinal modulus
+    face = mesh.vertex_positions()
+    face_area = float(np.mean(0.5 * np.linalg.norm(np.cross(face[:, 2] - face[:, 1], face[:, 3] - face[:, 1]), axis=1)))
+    force_tol = residual_force_rel * modulus * d_eps * face_area
+    energy_tol = kinetic_energy_rel * 0.5 * modulus * d_eps**2 * v0
     strain, sxx, syy, vol = [0.0], [float(dem.mean_stress(state)[0, 0])], [0.0], [0.0]
+    steps_per_increment, residual, stabilized = [], [], []
     centre = state.nodes.mean(axis=0)
     nu_pred = 0.25  # lateral contraction predicted for each increment: the last measured ν
-    per = deform_steps + stabilize_steps
-    g0 = 0
+    inc, sub, rate = 0, 0, 0.0
     if checkpoint is not None and (saved := checkpoint.load()) is not None:
-        g0, nu_pred, strain, sxx, syy, vol = saved["g"], saved["nu_pred"], saved["strain"], saved["sxx"], saved["syy"], saved["vol"]
+        inc, sub, rate, nu_pred = saved["inc"], saved["sub"], saved["rate"], saved["nu_pred"]
+        strain, sxx, syy, vol = saved["strain"], saved["sxx"], saved["syy"], saved["vol"]
+        steps_per_increment, residual, stabilized = saved["steps_per_increment"], saved["residual"], saved["stabilized"]
         _restore(state, law, saved)
     resumed_from_step = state.step  # 0 unless a checkpoint was loaded
     t0 = time.perf_counter()
-    for g in range(g0, increments * per):
-        inc, sub = divmod(g, per)
+    while inc < len(targets):
+        if sub == 0:  # reach this increment's target strain exactly after deform_steps steps
+            rate = (targets[inc] * lx0 + lx0 - state.period[0]) / (deform_steps * dem.dt)
         if sub < deform_steps:
             # stretch the period and map the nodes affinely (homogeneous increment: stretch along x,
             # predicted Poisson contraction laterally); the stabilization steps correct the rest
@@ -106,28 +129,48 @@ def run_tension(law, cells, size_nm, strain_max=1e-3, increments=5, deform_steps
             dem.verlet_step(state, damping=damping, period_rate=np.array([rate, 0.0, 0.0]))
         else:
             dem.verlet_step(state, damping=damping)
-        if sub == per - 1:
-            s = dem.mean_stress(state)
-            strain.append(state.period[0] / lx0 - 1.0)
-            sxx.append(float(s[0, 0]))
-            syy.append(float(0.5 * (s[1, 1] + s[2, 2])))
-            vol.append(dem.volume(state) / v0 - 1.0)
-            nu_pred = float(np.clip(0.5 * (1.0 - vol[-1] / strain[-1]), 0.0, 0.5))
-            if progress:
-                progress(inc + 1, increments)
-            if dem.comm.is_root:
-                log.info("tension increment %d/%d: strain %.2e, <sxx> %.4f GPa, dV/V %.3e", inc + 1, increments,
-                         strain[-1], sxx[-1] / GPA_PA, vol[-1])
-        if checkpoint is not None and checkpoint.due(g + 1):
-            checkpoint.save({"g": g + 1, "nu_pred": nu_pred, "strain": strain, "sxx": sxx, "syy": syy, "vol": vol,
-                             **_snapshot(state, law)})
+        sub += 1
+        stab = sub - deform_steps
+        if stab >= max(stabilize_steps, 1):
+            f_res = float(np.max(np.linalg.norm(state.forces, axis=1)))
+            quiet = f_res <= force_tol and dem.kinetic_energy(state) <= energy_tol
+            if quiet or stab >= max_stabilize_steps:
+                s = dem.mean_stress(state)
+                strain.append(state.period[0] / lx0 - 1.0)
+                sxx.append(float(s[0, 0]))
+                syy.append(float(0.5 * (s[1, 1] + s[2, 2])))
+                vol.append(dem.volume(state) / v0 - 1.0)
+                steps_per_increment.append(sub)
+                residual.append(f_res / (modulus * d_eps * face_area))
+                stabilized.append(bool(quiet))
+                if abs(strain[-1]) > 0.5 * d_eps:
+                    nu_pred = float(np.clip(0.5 * (1.0 - vol[-1] / strain[-1]), 0.0, 0.5))
+                if progress:
+                    progress(inc + 1, len(targets))
+                if dem.comm.is_root:
+                    log.info("tension increment %d/%d: strain %.2e, <sxx> %.4f GPa, dV/V %.3e, %d steps%s",
+                             inc + 1, len(targets), strain[-1], sxx[-1] / GPA_PA, vol[-1], sub,
+                             "" if quiet else " (NOT stabilized: max_stabilize_steps reached)")
+                inc, sub = inc + 1, 0
+        if checkpoint is not None and checkpoint.due(state.step):
+            checkpoint.save({"inc": inc, "sub": sub, "rate": rate, "nu_pred": nu_pred, "strain": strain, "sxx": sxx,
+                             "syy": syy, "vol": vol, "steps_per_increment": steps_per_increment,
+                             "residual": residual, "stabilized": stabilized, **_snapshot(state, law)})
     strain, sxx, vol = np.array(strain), np.array(sxx), np.array(vol)
-    e_fit = np.polyfit(strain, sxx, 1)[0]
-    dv = np.polyfit(strain, vol, 1)[0]
+    sweep = slice(increments, None)  # +strain_max ... −strain_max: symmetric about 0
+    e_fit = np.polyfit(strain[sweep], sxx[sweep], 1)[0]
+    dv = np.polyfit(strain[sweep], vol[sweep], 1)[0]
     nu = 0.5 * (1.0 - dv)
+    # the same strain j·Δε on the way up (index j) and on the way down (index 2n − j)
+    hysteresis = [abs(sxx[j] - sxx[2 * increments - j]) for j in range(1, increments)]
     return {
         "elements": mesh.n_elements, "E_GPa": float(e_fit / GPA_PA), "nu": float(nu), "strain": strain.tolist(),
         "stress_xx_GPa": (sxx / GPA_PA).tolist(), "stress_lateral_GPa": (np.array(syy) / GPA_PA).tolist(),
+        "lateral_stress_max_GPa": float(np.max(np.abs(syy)) / GPA_PA),
+        "hysteresis_GPa": float(max(hysteresis, default=0.0) / GPA_PA),
+        "steps_per_increment": [int(k) for k in steps_per_increment],
+        "residual_force_rel": [float(r) for r in residual],
+        "unstabilized_increments": int(len(stabilized) - sum(stabilized)),
         "volume_change": vol.tolist(), "dt_s": dem.dt, "dt_cfl_s": dem.dt_cfl, "macro_steps": state.step,
         "wall_s": time.perf_counter() - t0, "density_kg_m3": law.density_kg_m3, "resumed_from_step": resumed_from_step,
     }

@@ -115,7 +115,8 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     if kind == "tension":
         res = run_tension(law, cells, sc["size_nm"], strain_max=sc["strain_max"], increments=sc["increments"],
                           deform_steps=sc["deform_steps"], stabilize_steps=sc["stabilize_steps"],
-                          damping=sc["damping"], **common)
+                          max_stabilize_steps=sc["max_stabilize_steps"], residual_force_rel=sc["residual_force_rel"],
+                          kinetic_energy_rel=sc["kinetic_energy_rel"], damping=sc["damping"], **common)
     else:
         res = run_wave(law, kind, cells, sc["size_nm"], velocity_m_s=sc["velocity_m_s"],
                        travel_fraction=sc["travel_fraction"], ramp_elements=sc["ramp_elements"],
@@ -136,7 +137,8 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
         "wall_s": time.perf_counter() - t0, "setup_s": setup_s,
     }
     if kind == "tension":
-        summary.update({"E_GPa": res["E_GPa"], "nu": res["nu"]})
+        summary.update({k: res[k] for k in ("E_GPa", "nu", "lateral_stress_max_GPa", "hysteresis_GPa",
+                                            "steps_per_increment", "unstabilized_increments")})
     else:
         summary.update({"measured_m_s": res["measured_m_s"], "probe_x_m": res["probe_x_m"],
                         "arrival_s": res["arrival_s"]})

@@ -251,10 +251,13 @@ properties:
             cells: {type: array, items: {type: integer, minimum: 1}, minItems: 3, maxItems: 3, description: "mesh cells along x, y, z (6 tetrahedra each)"}
             size_nm: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 3, maxItems: 3, description: box size along x, y, z (nm)}
             strain_max: {type: number, exclusiveMinimum: 0, default: 1.0e-3, description: "tension: largest applied engineering strain"}
-            increments: {type: integer, minimum: 2, default: 5, description: "tension: strain increments up to strain_max"}
+            increments: {type: integer, minimum: 1, default: 2, description: "tension: strain increments from 0 to strain_max; the path goes up to +strain_max, then down to -strain_max in twice as many, and E, nu come from that symmetric sweep"}
             deform_steps: {type: integer, minimum: 1, default: 2, description: "tension: macro steps applying each increment"}
-            stabilize_steps: {type: integer, minimum: 0, default: 30, description: "tension: damped macro steps after each increment"}
-            damping: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.05, description: "tension: velocity damping per macro step"}
+            stabilize_steps: {type: integer, minimum: 0, default: 0, description: "tension: damped macro steps after each increment at least, before the quasi-static criterion is checked"}
+            max_stabilize_steps: {type: integer, minimum: 1, default: 5000, description: "tension: damped macro steps at most per increment; an increment that reaches it is recorded as not stabilized (summary unstabilized_increments)"}
+            residual_force_rel: {type: number, exclusiveMinimum: 0, default: 1.0e-3, description: "tension: quasi-static when the largest nodal force is below this times the force one increment induces (rho c^2 d_eps A_face)"}
+            kinetic_energy_rel: {type: number, exclusiveMinimum: 0, default: 1.0e-6, description: "tension: and the kinetic energy below this times the strain energy of one increment (rho c^2 d_eps^2 V / 2)"}
+            damping: {type: number, minimum: 0, exclusiveMaximum: 1, default: 0.2, description: "tension: fraction of the nodal velocities removed per macro step while stabilizing"}
             velocity_m_s: {type: number, exclusiveMinimum: 0, default: 1.0, description: "waves: drive velocity at x = 0 (m/s)"}
             travel_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.75, description: "waves: run until the front has crossed this fraction of the box"}
             ramp_elements: {type: number, exclusiveMinimum: 0, default: 12.0, description: "waves: the drive ramps up over the time the front takes to cross this many elements"}
