@@ -7,6 +7,7 @@ from __future__ import annotations
 import copy
 import functools
 import json
+import math
 from importlib import resources
 from pathlib import Path
 
@@ -46,7 +47,27 @@ def _filling_validator(schema: dict):
     return validators.extend(base, {"properties": properties})(schema)
 
 
+def _non_finite(obj, path=()):
+    """The key path of the first NaN or infinite number in a nested config, None if there is none
+    (JSON Schema's minimum/maximum let NaN through: every comparison with NaN is false)."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return path
+    items = obj.items() if isinstance(obj, dict) else enumerate(obj) if isinstance(obj, list) else ()
+    for k, v in items:
+        found = _non_finite(v, (*path, k))
+        if found is not None:
+            return found
+    return None
+
+
 def _check(obj, schema: dict, prefix: str) -> None:
+    bad = _non_finite(obj)
+    if bad is not None:
+        key = ".".join([*([prefix] if prefix else []), *(str(k) for k in bad)]) or "(top level)"
+        value = obj
+        for k in bad:
+            value = value[k]
+        raise InputError(f"{key}: {value} is not a finite number")
     errors = sorted(_filling_validator(schema).iter_errors(obj), key=lambda e: [str(k) for k in e.absolute_path])
     if errors:
         err = errors[0]

@@ -2,6 +2,7 @@
 InputError line naming a key, never another exception."""
 
 import copy
+import math
 
 import numpy as np
 import pytest
@@ -16,16 +17,42 @@ from msdem.fit.run import fit_settings
 from msdem.scenes.run import dem_settings
 
 BASE = yaml.safe_load(open("config/config.yaml"))
-KEYS = [("targets", "source"), ("threads",), ("fit", "starts"), ("fit", "weights", "B"), ("fit", "free"),
-        ("dem", "dt_safety"), ("dem", "sample", "cells"), ("dem", "scenes", "plate", "cells"),
-        ("dem", "scenes", "rod", "kind"), ("stability", "steps"), ("dem", "coupling", "mode")]
+
+
+def _int(v, lo, hi=None):
+    """An integer in [lo, hi]; like JSON Schema, 2.0 counts as the integer 2."""
+    whole = (isinstance(v, int) and not isinstance(v, bool)) or (isinstance(v, float) and v.is_integer())
+    return whole and v >= lo and (hi is None or v <= hi)
+
+
+def _num(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+# what each fuzzed key accepts, written from the documentation (config/README.md), not from the schema
+VALID = {
+    ("targets", "source"): lambda v: v in ("tabulated", "pyscf"),
+    ("threads",): lambda v: _int(v, 1),
+    ("fit", "starts"): lambda v: _int(v, 1),
+    ("fit", "weights", "B"): lambda v: _num(v) and v >= 0,
+    ("fit", "free"): lambda v: False,  # lists of integers or scalars: never parameter names
+    ("dem", "dt_safety"): lambda v: _num(v) and 0 < v < 1,
+    ("dem", "sample", "cells"): lambda v: _int(v, 1, 3),
+    ("dem", "scenes", "plate", "cells"): lambda v: isinstance(v, list) and len(v) == 3 and all(_int(c, 1) for c in v),
+    ("dem", "scenes", "rod", "kind"): lambda v: v in ("tension", "plate", "rod", "shear"),
+    ("stability", "steps"): lambda v: _int(v, 1),
+    ("dem", "coupling", "mode"): lambda v: v in ("full", "adaptive", "tangent"),
+}
 VALUES = st.one_of(st.none(), st.booleans(), st.integers(-5, 5), st.floats(allow_nan=True, allow_infinity=True),
-                   st.text(max_size=5), st.lists(st.integers(-2, 5), max_size=4))
+                   st.text(max_size=5), st.lists(st.integers(-2, 5), max_size=4),
+                   st.sampled_from(["tabulated", "pyscf", "full", "tangent", "shear", [4, 4, 4], 0.5, 2]))
 
 
 @settings(max_examples=300, deadline=None)
-@given(st.sampled_from(KEYS), VALUES)
+@given(st.sampled_from(sorted(VALID)), VALUES)
 def test_config_fuzz(path, value):
+    """Every value is accepted exactly when the documentation allows it; a rejection is one
+    InputError line naming the key."""
     config = copy.deepcopy(BASE)
     cur = config
     for k in path[:-1]:
@@ -37,7 +64,10 @@ def test_config_fuzz(path, value):
         dem_settings(config)
     except InputError as exc:
         msg = str(exc)
-        assert "\n" not in msg and msg.startswith("c.yaml: ") or msg.startswith(("fit.", "dem."))
+        assert "\n" not in msg and msg.startswith("c.yaml: " + ".".join(path)), msg
+        assert not VALID[path](value), f"{path} = {value!r} rejected: {msg}"
+    else:
+        assert VALID[path](value), f"{path} = {value!r} accepted"
 
 
 def test_mesh_file_errors(tmp_path):
