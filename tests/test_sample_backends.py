@@ -38,7 +38,8 @@ A_A = 5.432  # any lattice constant: both back ends get the same
 CUBIC_GPA = (142.5, 75.6, 69.0)  # C11, C12, C44: only the law's wave speed uses them
 cuda = None  # numba.cuda in the child
 SWITCH_INTERVAL_S = 1e-4  # the simulator runs one Python thread per CUDA thread; 5 ms GIL slices idle it
-CASES = ("interface", "relax", "save_restore", "checkpoint", "checkpoint_enlarged", "law_adaptive", "law_tangent")
+CASES = ("interface", "relax", "save_restore", "checkpoint", "checkpoint_enlarged", "law_adaptive", "law_tangent",
+         "predict")
 
 
 def rel_diff(a, b) -> float:
@@ -77,7 +78,7 @@ def _same(a, b, exact: bool, what: str) -> float:
 
 
 def case_interface(cls, exact):
-    from msdem.sample.backend import STATE_ARRAYS, SampleBackend
+    from msdem.sample.backend import PREDICTOR_ARRAYS, STATE_ARRAYS, SampleBackend
 
     b = _make(cls, n=3)
     assert isinstance(b, SampleBackend)
@@ -93,7 +94,7 @@ def case_interface(cls, exact):
         b.relax(bad)
     with pytest.raises(ValueError, match="2 deformation gradients for 3 samples"):
         b.relax(d[:2])
-    assert set(b.state_dict()) == {*STATE_ARRAYS, "k", "total_steps"}
+    assert set(b.state_dict()) == {*STATE_ARRAYS, *PREDICTOR_ARRAYS, "k", "total_steps"}
     assert b.save_positions().shape == (3, 8, 3)
     return {"cells": cells.tolist()}
 
@@ -130,12 +131,16 @@ def case_save_restore(cls, exact):
     b = _make(cls)
     b.relax(d1)
     saved = b.save_positions()
+    warm = b.save_warm_start()
     assert np.all(b.relax(small)["neighbor_builds"] == 0)
     assert not np.array_equal(b.save_positions(), saved)
     b.restore_positions(saved)
     assert np.array_equal(b.save_positions(), saved), "restore_positions did not restore"
     with pytest.raises(ValueError, match="shape"):
         b.restore_positions(saved[:1])
+    # the positions alone keep the strain of `small` as the prediction's start: the whole warm start goes back
+    assert not np.array_equal(b.strain_ref, warm["strain_ref"])
+    b.restore_warm_start(warm)
     out = b.relax(d3)
     twin = _make(cls)
     twin.relax(d1)
@@ -244,6 +249,33 @@ def case_law_tangent(cls, exact):
             "positions_after": frac.tolist()}
 
 
+def case_predict(cls, exact):
+    """The warm start moved by Γ : ΔE' (max_steps = 0 keeps it as predicted) and the relative tolerance."""
+    from msdem.sample.predict import green_lagrange_lattice, voigt
+
+    rots, _ = _inputs(2)
+    rng = np.random.default_rng(7)
+    sym = rng.uniform(-1, 1, size=(2, 3, 3))
+    d = np.eye(3) + 1e-4 * (sym + np.transpose(sym, (0, 2, 1)))
+    out, pos = {}, {}
+    for predict in (False, True):
+        b = _make(cls, max_steps=0, predict=predict, fmax_rel=1e-3)
+        out[predict] = b.relax(d)
+        pos[predict] = _positions_A(b, b.save_positions(), d)
+        assert np.all(out[predict]["steps"] == 0)
+    f_affine, f_pred = out[False]["max_force_eV_per_A"], out[True]["max_force_eV_per_A"]
+    # affine map of the perfect lattice: the force is Φ : E' to first order (1e-4 strain: 1e-3 relative)
+    f = np.einsum("nqc,sc->snq", b.force_response, voigt(green_lagrange_lattice(d, rots)))
+    induced = np.sqrt(np.max(np.sum(f * f, axis=2), axis=1))
+    assert np.allclose(f_affine, induced, rtol=2e-3, atol=0), (f_affine, induced)
+    assert np.all(f_pred < 1e-2 * f_affine), (f_pred, f_affine)  # the first-order force is predicted away
+    expect_tol = np.minimum(1e-6, np.maximum(1e-8, 1e-3 * induced))
+    assert np.allclose(out[True]["tolerance_eV_per_A"], expect_tol, rtol=1e-12, atol=0)
+    assert np.array_equal(out[True]["converged"], f_pred <= expect_tol)
+    return {"positions_A": pos[True].tolist(), "max_force_eV_per_A": f_pred.tolist(),
+            "affine_force_eV_per_A": f_affine.tolist()}
+
+
 SUITE = {name: globals()[f"case_{name}"] for name in CASES}
 
 
@@ -342,6 +374,7 @@ CROSS = {  # case: the results that must agree between the back ends (CUDA again
     "checkpoint_enlarged": ("stress_GPa",),
     "law_adaptive": ("tangent_Pa", "stress_Pa", "stress2_Pa", "energy_J_m3", "e0"),
     "law_tangent": ("tangent_Pa", "stress_Pa", "energy_J_m3", "positions_after"),
+    "predict": ("positions_A", "affine_force_eV_per_A"),
 }
 
 

@@ -75,11 +75,13 @@ def _child_sim():
         return out_c, out_g
 
     # 8-atom samples: two strained ones that converge (fmax 1e-4 after 54 and 56 steps, in different
-    # launches), one that hits max_steps = 57, one unstrained (converged at step 0: idles from the start)
+    # launches), one that hits max_steps = 57, one unstrained (converged at step 0: idles from the start);
+    # the step counts are those of the plain affine warm start (predict off, the absolute tolerance);
+    # the predicted warm start is compared in the other cases
     rots = np.array([random_rotation(rng) for _ in range(4)])
     d = np.eye(3) + 0.03 * rng.uniform(-1, 1, size=(4, 3, 3))
     d[3] = np.eye(3)
-    cpu, gpu = pair(rots, 1, 5, fmax_eV_A=1e-4, max_steps=57)
+    cpu, gpu = pair(rots, 1, 5, fmax_eV_A=1e-4, max_steps=57, predict=False, fmax_rel=None)
     run("batch", cpu, gpu, d)
     # warm start from the relaxed positions, sample 2 left alone (positions kept, zeros out); sample 1
     # stretched 4 % more: beyond the skin, its topology alone is rebuilt (the compacted gather/scatter)

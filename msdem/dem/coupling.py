@@ -68,15 +68,15 @@ class SampleLaw:
         n = self.n_elements
         tan = np.zeros((n, 3, 3, 3, 3))
         eye = np.eye(3)
-        saved = self.batch.save_positions()
+        saved = self.batch.save_warm_start()
         for k in range(3):
             for m in range(k, 3):
                 e = np.zeros((3, 3))
                 e[k, m] = e[m, k] = h
                 sp = self.batch.relax(np.broadcast_to(eye + e, (n, 3, 3)).copy())["stress_GPa"]
-                self.batch.restore_positions(saved)
+                self.batch.restore_warm_start(saved)
                 sm = self.batch.relax(np.broadcast_to(eye - e, (n, 3, 3)).copy())["stress_GPa"]
-                self.batch.restore_positions(saved)
+                self.batch.restore_warm_start(saved)
                 ds = (sp - sm) * GPA_PA / (2 * h)  # dσ/dε_km for a symmetric pair (ε_km = ε_mk = h)
                 if k == m:
                     tan[:, :, :, k, k] = ds

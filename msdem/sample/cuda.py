@@ -3,8 +3,9 @@
 `CudaSampleBatch` implements `SampleBackend` (msdem/sample/backend.py) as the CPU `SampleBatch`
 does, so the DEM code switches back ends with one flag. Per relax call:
 
-1. host → device: the cells D·Q·B of all samples, their inverses, the active mask (S×(9+9+1) numbers);
-2. `start` (one thread per sample): P = frac·cell, and the CPU skin criterion
+1. host → device: the cells D·Q·B of all samples, their inverses, the active mask, the strain
+   increments ΔE' and tolerances (S×(9+9+1+6+1) numbers), the internal-strain tensor Γ (N×18);
+2. `start` (one thread per sample): P = (frac + Γ : ΔE')·cell (the predicted warm start), and the CPU skin criterion
    2·max|Δx| + t_max·Σ|Δcell_a| ≥ skin against the positions and cell of the last neighbour build;
 3. the flagged samples only: positions device → host, `build_neighbors` on the host (the CPU
    function, numba prange over samples), topology host → device (`scatter`). As on the CPU, the
@@ -272,13 +273,15 @@ def _kernel_sources(natoms: int, k: int) -> dict:
         return energy
 
     def fire(init, n_steps, active, done, running, pos_g, vel_g, frc_g, cells, count, nbr_j, nbr_shift, p,
-             dt_g, alpha_g, npos_g, steps_g, fmax_g, energy_g, virial_g, fmax_tol, max_steps, dt0, dt_max, acc):
-        """Up to n_steps FIRE steps of sample blockIdx.x (thread t = atom t); init=1 starts the relaxation
-        (v = 0, forces of the start positions, dt = dt0, α = α0), as `_relax_one` does before its loop."""
+             dt_g, alpha_g, npos_g, steps_g, fmax_g, energy_g, virial_g, tol, max_steps, dt0, dt_max, acc):
+        """Up to n_steps FIRE steps of sample blockIdx.x (thread t = atom t) until its largest force is
+        <= tol[s]; init=1 starts the relaxation (v = 0, forces of the start positions, dt = dt0, α = α0),
+        as `_relax_one` does before its loop."""
         s = cuda.blockIdx.x
         t = cuda.threadIdx.x
         if active[s] == 0 or (init == 0 and done[s] != 0):
             return  # the whole block leaves: inactive or already finished
+        fmax_tol = tol[s]
         pos = cuda.shared.array((N, 3), f64)
         frc = cuda.shared.array((N, 3), f64)
         cell = cuda.shared.array((3, 3), f64)
@@ -402,8 +405,9 @@ def _kernel_sources(natoms: int, k: int) -> dict:
             if not finished:
                 cuda.atomic.add(running, 0, 1)
 
-    def start(active, frac, cells, pos_g, ref_pos, ref_cell, tmax, skin, rebuild):
-        """Thread s: positions P = frac·cell, and the CPU test whether the topology must be rebuilt."""
+    def start(active, frac, cells, pos_g, ref_pos, ref_cell, tmax, skin, rebuild, gamma, dstrain):
+        """Thread s: positions P = (frac + Γ : ΔE')·cell (the predicted warm start, summed as `_relax_one`
+        does), and the CPU test whether the topology must be rebuilt."""
         s = cuda.grid(1)
         if s >= frac.shape[0]:
             return
@@ -412,9 +416,16 @@ def _kernel_sources(natoms: int, k: int) -> dict:
             return
         disp = 0.0
         for i in range(N):
+            f0 = frac[s, i, 0]
+            f1 = frac[s, i, 1]
+            f2 = frac[s, i, 2]
+            for c in range(6):
+                f0 += gamma[i, 0, c] * dstrain[s, c]
+                f1 += gamma[i, 1, c] * dstrain[s, c]
+                f2 += gamma[i, 2, c] * dstrain[s, c]
             dd = 0.0
             for q in range(3):
-                x = frac[s, i, 0] * cells[s, 0, q] + frac[s, i, 1] * cells[s, 1, q] + frac[s, i, 2] * cells[s, 2, q]
+                x = f0 * cells[s, 0, q] + f1 * cells[s, 1, q] + f2 * cells[s, 2, q]
                 pos_g[s, i, q] = x
                 dd += (x - ref_pos[s, i, q]) ** 2
             dd = math.sqrt(dd)
@@ -506,8 +517,8 @@ def compile_ptx(n_cells: int = 2, k: int = 16, cc=(9, 0)) -> dict:
     j3, sh4 = nb.int32[:, :, ::1], nb.int8[:, :, :, ::1]
     sigs = {
         "fire": (nb.int64, nb.int64, u1, u1, i4, f3, f3, f3, m3, i3, j3, sh4, f1, f1, f1, i4, nb.int64[::1], f1,
-                 f1, m3, nb.float64, nb.int64, nb.float64, nb.float64, nb.float64),
-        "start": (u1, f3, m3, f3, f3, m3, f1, nb.float64, u1),
+                 f1, m3, f1, nb.int64, nb.float64, nb.float64, nb.float64),
+        "start": (u1, f3, m3, f3, f3, m3, f1, nb.float64, u1, f3, nb.float64[:, ::1]),
         "gather": (i4, f3, f3),
         "scatter": (i4, i3, j3, sh4, f1, f3, m3, i3, j3, sh4, f3, m3, f1),
         "finish": (u1, f3, m3, f3),
@@ -538,7 +549,8 @@ class CudaSampleBatch(SampleBackend):
 
     def __init__(self, params: TersoffParams, rotations, n_cells: int = 2, a_A: float | None = None,
                  fmax_eV_A: float = 1e-4, max_steps: int = 5000, skin_A: float = 0.5, dt_fs: float = 1.0,
-                 dt_max_fs: float = 5.0, steps_per_launch: int = 50, max_registers: int | None = None):
+                 dt_max_fs: float = 5.0, predict: bool = True, fmax_rel: float | None = 1e-3,
+                 fmax_floor_eV_A: float = 1e-8, steps_per_launch: int = 50, max_registers: int | None = None):
         if n_cells > MAX_N_CELLS:
             raise ValueError(f"n_cells = {n_cells}: the CUDA back end holds a sample in one thread block, "
                              f"n_cells <= {MAX_N_CELLS} ({8 * MAX_N_CELLS ** 3} atoms); use SampleBatch")
@@ -547,7 +559,8 @@ class CudaSampleBatch(SampleBackend):
         self._cuda = cuda_module()
         self.steps_per_launch = int(steps_per_launch)
         self.max_registers = max_registers
-        super().__init__(params, rotations, n_cells, a_A, fmax_eV_A, max_steps, skin_A, dt_fs, dt_max_fs)
+        super().__init__(params, rotations, n_cells, a_A, fmax_eV_A, max_steps, skin_A, dt_fs, dt_max_fs, predict,
+                         fmax_rel, fmax_floor_eV_A)
 
     def _zeros(self, shape, dtype=np.float64):
         """A zeroed device array (numba's device_array leaves its memory as it finds it)."""
@@ -592,7 +605,7 @@ class CudaSampleBatch(SampleBackend):
     def _blocks(self, threads: int, per: int = 128) -> tuple:
         return (max(1, (threads + per - 1) // per), per)
 
-    def _update_topology(self, cells: np.ndarray) -> np.ndarray:
+    def _update_topology(self, cells: np.ndarray, d_gamma, d_dstrain) -> np.ndarray:
         """Rebuild, on the host, the topology of the active samples that fail the skin test; returns 0/1 per sample."""
         cu, n = self._cuda, self.n_atoms
         builds = np.zeros(self.n_samples, dtype=np.int64)
@@ -600,7 +613,7 @@ class CudaSampleBatch(SampleBackend):
             kern = self._kern
             g, b = self._blocks(self.n_samples)
             kern["start"][g, b](self._d_active, self._d_frac, self._d_cells, self._d_pos, self._d_ref_pos,
-                                self._d_ref_cell, self._d_tmax, self.skin_A, self._d_rebuild)
+                                self._d_ref_cell, self._d_tmax, self.skin_A, self._d_rebuild, d_gamma, d_dstrain)
             idx = np.flatnonzero(self._d_rebuild.copy_to_host()).astype(np.int32)
             if idx.size == 0:
                 return builds
@@ -635,11 +648,13 @@ class CudaSampleBatch(SampleBackend):
             builds[idx] = 1
             return builds
 
-    def _relax(self, cells: np.ndarray, active: np.ndarray) -> dict:
+    def _relax(self, cells: np.ndarray, active: np.ndarray, dstrain: np.ndarray, tol: np.ndarray) -> dict:
         self._d_cells.copy_to_device(cells)
         self._d_inv.copy_to_device(np.ascontiguousarray(np.linalg.inv(cells)))
         self._d_active.copy_to_device(active.astype(np.uint8))
-        builds = self._update_topology(cells)
+        d_tol = self._cuda.to_device(np.ascontiguousarray(tol, dtype=np.float64))
+        d_gamma = self._cuda.to_device(np.ascontiguousarray(self.internal_strain, dtype=np.float64))  # N x 18 numbers
+        builds = self._update_topology(cells, d_gamma, self._cuda.to_device(np.ascontiguousarray(dstrain)))
         kern = self._kern
         acc = FORCE_PER_MASS_TO_A_PER_PS2 / MASS_SI_AMU
         zero = np.zeros(1, dtype=np.int32)
@@ -651,7 +666,7 @@ class CudaSampleBatch(SampleBackend):
                 init, self.steps_per_launch, self._d_active, self._d_done, self._d_running, self._d_pos,
                 self._d_vel, self._d_frc, self._d_cells, self._d_count, self._d_nbr_j, self._d_nbr_shift, self._d_p,
                 self._d_dt, self._d_alpha, self._d_npos, self._d_steps, self._d_fmax, self._d_energy,
-                self._d_virial, self.fmax_eV_A, self.max_steps, self.dt_ps, self.dt_max_ps, acc)
+                self._d_virial, d_tol, self.max_steps, self.dt_ps, self.dt_max_ps, acc)
             init = 0
             launches += 1
             if self._d_running.copy_to_host()[0] == 0:

@@ -3,7 +3,8 @@
 Sample s: n×n×n cubic diamond cells at the potential's a0, basis B = n·a0·I, lattice rotation
 Q_s; deformed by D_s the atoms sit at P_g = D_s·Q_s·B·P (P fractional) in the periodic cell
 D_s·Q_s·B (eq. 7). The relaxed fractional positions are kept and mapped affinely to the next D
-(warm start: "the obtained positions are used on the next step as initial conditions").
+(warm start: "the obtained positions are used on the next step as initial conditions"), moved by
+the predicted first-order inner displacement of the strain increment (msdem/sample/predict.py).
 
 Stress (eq. 9) is the Cauchy stress σ = (1/V)(−Σ m (v − v̄)(v − v̄)ᵀ + W), W = Σ_bonds ∂E/∂d ⊗ d,
 V = |det D·Q·B|, in GPa, tension positive, in the global frame: σ = −P with P the LAMMPS
@@ -41,12 +42,21 @@ def _max_force(f):
 
 
 @nb.njit(cache=True)
-def _relax_one(s, frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell, tmax, p, skin, fmax_tol, max_steps,
-               dt0, dt_max, acc, out_stress, out_energy, out_fmax, out_steps, out_builds):
+def _relax_one(s, frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell, tmax, p, skin, gamma, dstrain, tol,
+               max_steps, dt0, dt_max, acc, out_stress, out_energy, out_fmax, out_steps, out_builds):
     natoms = frac.shape[1]
     k = nbr_j.shape[2]
     cell = cells[s]
-    pos = frac[s] @ cell
+    fmax_tol = tol[s]
+    # warm start: the last relaxed fractional positions plus the predicted inner displacement Γ : ΔE'
+    start = np.empty((natoms, 3))
+    for i in range(natoms):
+        for q in range(3):
+            x = frac[s, i, q]
+            for c in range(6):
+                x += gamma[i, q, c] * dstrain[s, c]
+            start[i, q] = x
+    pos = start @ cell
     # reuse the topology while no bond vector can have changed by more than the skin
     disp = 0.0
     for i in range(natoms):
@@ -136,13 +146,14 @@ def _relax_one(s, frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell, tmax,
 
 
 @nb.njit(cache=True, parallel=True)
-def relax_batch(active, frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell, tmax, p, skin, fmax_tol, max_steps,
-                dt0, dt_max, acc, out_stress, out_energy, out_fmax, out_steps, out_builds):
-    """Relax every active sample (parallel over samples); results into the out_* arrays."""
+def relax_batch(active, frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell, tmax, p, skin, gamma, dstrain, tol,
+                max_steps, dt0, dt_max, acc, out_stress, out_energy, out_fmax, out_steps, out_builds):
+    """Relax every active sample (parallel over samples), warm-started from frac + Γ : dstrain, sample s
+    until its largest force is <= tol[s]; results into the out_* arrays."""
     for s in nb.prange(frac.shape[0]):
         if active[s]:
-            _relax_one(s, frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell, tmax, p, skin, fmax_tol, max_steps,
-                       dt0, dt_max, acc, out_stress, out_energy, out_fmax, out_steps, out_builds)
+            _relax_one(s, frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell, tmax, p, skin, gamma, dstrain, tol,
+                       max_steps, dt0, dt_max, acc, out_stress, out_energy, out_fmax, out_steps, out_builds)
 
 
 class SampleBatch(SampleBackend):
@@ -168,7 +179,7 @@ class SampleBatch(SampleBackend):
         target = getattr(self, f"_{name}")
         target[...] = value
 
-    def _relax(self, cells: np.ndarray, active: np.ndarray) -> dict:
+    def _relax(self, cells: np.ndarray, active: np.ndarray, dstrain: np.ndarray, tol: np.ndarray) -> dict:
         s = self.n_samples
         stress = np.zeros((s, 3, 3))
         energy = np.zeros(s)
@@ -179,8 +190,8 @@ class SampleBatch(SampleBackend):
         todo = active.copy()
         while True:
             relax_batch(todo, self._frac, cells, self._count, self._nbr_j, self._nbr_shift, self._ref_pos,
-                        self._ref_cell, self._tmax, self._p, self.skin_A, self.fmax_eV_A, self.max_steps, self.dt_ps,
-                        self.dt_max_ps, acc, stress, energy, fmax, steps, builds)
+                        self._ref_cell, self._tmax, self._p, self.skin_A, self.internal_strain, dstrain, tol,
+                        self.max_steps, self.dt_ps, self.dt_max_ps, acc, stress, energy, fmax, steps, builds)
             todo = steps < 0
             if not todo.any():
                 break

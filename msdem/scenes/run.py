@@ -39,15 +39,16 @@ def build_sample_law(params, n_elements: int, dem: dict, seed: int, cubic_gpa, c
     """The elements' samples (this rank's share of them when distributed: the orientations are drawn
     for all elements from one stream, so a distributed run has the serial run's samples); `a_A` the
     potential's a0 (None: searched for by the sample back end)."""
-    from msdem.crystal import random_rotation
+    from msdem.crystal import random_rotations
     from msdem.dem.coupling import SampleLaw
     from msdem.dem.parallel import SerialComm
 
     comm = comm or SerialComm()
-    rng = np.random.default_rng(seed)
-    rotations = np.array([random_rotation(rng) for _ in range(n_elements)])[comm.owned(n_elements)]
+    rotations = random_rotations(n_elements, seed)[comm.owned(n_elements)]
     s = dem["sample"]
-    kwargs = dict(n_cells=int(s["cells"]), a_A=a_A, fmax_eV_A=float(s["fmax_eV_A"]), skin_A=float(s["skin_A"]))
+    kwargs = dict(n_cells=int(s["cells"]), a_A=a_A, fmax_eV_A=float(s["fmax_eV_A"]), skin_A=float(s["skin_A"]),
+                  predict=bool(s["predict"]), fmax_rel=None if s["fmax_rel"] is None else float(s["fmax_rel"]),
+                  fmax_floor_eV_A=float(s["fmax_floor_eV_A"]))
     if dem["backend"] == "cuda":
         from msdem.sample.cuda import CudaSampleBatch
 
@@ -74,7 +75,8 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     dict; the pipeline's results/properties/best.json); None computes them here (imports JAX).
     `checkpoint_every` None: the config's dem.checkpoint_every."""
     from msdem.dem.parallel import SerialComm
-    from msdem.scenes.core import hill_average, run_tension, run_wave, wave_speeds
+    from msdem.polycrystal import cubic_polycrystal
+    from msdem.scenes.core import run_tension, run_wave, wave_speeds
     from msdem.tersoff.params import TersoffParams
 
     comm = comm or SerialComm()
@@ -91,7 +93,7 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
         properties = diamond_properties(params)
     props = scene_constants(properties)
     cubic = (props["C11"], props["C12"], props["C44"])
-    bounds = hill_average(*cubic)
+    bounds = cubic_polycrystal(*cubic)  # Voigt, Reuss, Hill, Hashin-Shtrikman, self-consistent
     cells = tuple(int(c) for c in sc["cells"])
     n_elements = 6 * int(np.prod(cells))
     if seed is None:  # every scene its own orientations (the paper randomizes each experiment independently)
@@ -99,10 +101,9 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     t0 = time.perf_counter()
     law = build_sample_law(params, n_elements, dem, seed, cubic, comm, a_A=props["a0"])
     setup_s = time.perf_counter() - t0
-    hill = bounds["hill"]
     theory_bounds = {name: wave_speeds(b["B_GPa"], b["G_GPa"], b["E_GPa"], law.density_kg_m3)
                      for name, b in bounds.items()}
-    theory = theory_bounds["hill"]
+    theory = theory_bounds["self_consistent"]
     kind = sc["kind"]
     from msdem.dem.checkpoint import Checkpointer, fingerprint
 

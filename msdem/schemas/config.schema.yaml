@@ -228,7 +228,10 @@ properties:
         description: the atomic sample of each element
         properties:
           cells: {type: integer, minimum: 1, maximum: 3, default: 2, description: n for n x n x n cubic cells (8 n^3 atoms)}
-          fmax_eV_A: {type: number, exclusiveMinimum: 0, default: 1.0e-4, description: FIRE relaxation stops at this largest force (eV/Å)}
+          fmax_eV_A: {type: number, exclusiveMinimum: 0, default: 1.0e-4, description: "FIRE relaxation stops at this largest force (eV/Å) at the latest; fmax_rel may ask for less"}
+          predict: {type: boolean, default: true, description: "warm start moved by the first-order internal-strain (sublattice) response of the strain increment before FIRE (no dead band where the increment's force is below the tolerance)"}
+          fmax_rel: {type: [number, "null"], exclusiveMinimum: 0, default: 1.0e-3, description: "relative tolerance: a sample's relaxation stops at min(fmax_eV_A, max(fmax_floor_eV_A, fmax_rel x the largest force its strain induces on the affinely mapped lattice)); null = fmax_eV_A alone"}
+          fmax_floor_eV_A: {type: number, exclusiveMinimum: 0, default: 1.0e-8, description: "the smallest tolerance fmax_rel can ask for (eV/Å)"}
           skin_A: {type: number, exclusiveMinimum: 0, default: 0.5, description: neighbour-list skin (Å)}
       coupling:
         type: object

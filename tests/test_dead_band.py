@@ -1,0 +1,76 @@
+"""No relaxation dead band: sample-coupled waves against the exact small-strain law on the same mesh,
+orientations, time step and drive (msdem/scenes/linear_reference.py).
+
+Reference: the rerun of the same scene with each element's rotated relaxed cubic stiffness (C11, C12,
+C44 of the potential from msdem.properties, exact derivatives) as a `LinearElasticLaw`; only the
+atomic samples' nonlinearity and the method's own errors separate the two. Measured on this mesh
+(16 x 2 x 2 cells, 8-atom samples, fmax 1e-4 eV/Å, v0 = 1 m/s; benchmarks/dead_band.py): with the
+predicted warm start plate +1.3e-4 and shear +2e-6, at v0 = 0.1 m/s ten times less (the physical
+nonlinearity, ∝ strain); without it (the old warm start) plate +2.5e-3 and shear +6.8e-3, and 7e-2 /
+1.2e-1 at 0.1 m/s (the dead band grows as the amplitude falls). Bounds: the issue's 2e-4 at 1 m/s;
+3e-5 at 0.1 m/s (a tenth of it plus margin: what is left must scale with the amplitude).
+"""
+
+import numpy as np
+import pytest
+
+from msdem.scenes.core import hill_average, run_wave, wave_speeds
+from msdem.scenes.linear_reference import compare, linear_reference_law, linear_wave
+from msdem.scenes.run import build_sample_law, dem_settings
+
+CELLS, SIZE_NM = (16, 2, 2), (160, 20, 20)
+
+
+@pytest.fixture(scope="module")
+def constants():
+    from msdem.properties import diamond_properties
+    from msdem.tersoff import PAPER_TABLE2
+
+    props = diamond_properties(PAPER_TABLE2)
+    return PAPER_TABLE2, props["a0"], (props["C11"], props["C12"], props["C44"])
+
+
+def _compare(constants, kind, v0, predict):
+    params, a0, cubic = constants
+    dem = dem_settings({"dem": {"sample": {"cells": 1, "fmax_eV_A": 1e-4, "predict": predict}}})
+    law = build_sample_law(params, 6 * int(np.prod(CELLS)), dem, 1, cubic, a_A=a0)
+    hill = hill_average(*cubic)["hill"]
+    expected = wave_speeds(hill["B_GPa"], hill["G_GPa"], hill["E_GPa"], law.density_kg_m3)[kind]
+    kw = dict(velocity_m_s=v0, expected_speed_m_s=expected, ramp_elements=12.0)
+    res = run_wave(law, kind, CELLS, SIZE_NM, **kw)
+    out = compare(res, linear_wave(law, cubic, kind, CELLS, SIZE_NM, **kw))
+    assert out["dt_equal"], "the linear rerun must use the sample-coupled run's time step"
+    return out["speed_rel"]
+
+
+@pytest.mark.parametrize("kind", ["plate", "shear"])
+def test_wave_speed_equals_the_linear_law(constants, kind):
+    rel = _compare(constants, kind, 1.0, predict=True)
+    assert abs(rel) < 2e-4, f"{kind}: {rel:+.3e} against the linear law"
+    small = _compare(constants, kind, 0.1, predict=True)
+    assert abs(small) < 3e-5, f"{kind} at 0.1 m/s: {small:+.3e} (what is left must scale with the amplitude)"
+
+
+@pytest.mark.parametrize("kind", ["plate", "shear"])
+def test_the_old_warm_start_fails_the_same_bound(constants, kind):
+    """The comparison detects the dead band: without the prediction the stress lags (the test can fail)."""
+    rel = _compare(constants, kind, 1.0, predict=False)
+    assert rel > 1e-3, f"{kind}: {rel:+.3e}, the old warm start no longer shows its dead band"
+
+
+def test_reference_law_is_each_elements_rotated_cubic_stiffness(constants):
+    """The reference law: C_e = Q_e C Q_e per element, the sample law's density and CFL speed."""
+    from msdem.dem.coupling import cubic_stiffness_pa
+
+    params, a0, cubic = constants
+    dem = dem_settings({"dem": {"sample": {"cells": 1}}})
+    law = build_sample_law(params, 3, dem, 4, cubic, a_A=a0)
+    ref = linear_reference_law(law, cubic)
+    c = cubic_stiffness_pa(*cubic)
+    q = law.batch.rotations[1]
+    e = 1e-4 * np.array([[1.0, 0.3, 0.0], [0.3, -0.5, 0.2], [0.0, 0.2, 0.7]])
+    # rotate the strain into the crystal frame, apply C, rotate back
+    expect = q @ np.einsum("ijkl,kl->ij", c, q.T @ e @ q) @ q.T
+    got = ref.stress(np.broadcast_to(np.eye(3) + e, (3, 3, 3)).copy())[1]
+    assert np.allclose(got, expect, rtol=0, atol=1e-12 * np.abs(expect).max())
+    assert ref.density_kg_m3 == law.density_kg_m3 and ref.max_wave_speed() == law.max_wave_speed()
