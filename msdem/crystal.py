@@ -59,6 +59,13 @@ def random_rotation(rng: np.random.Generator) -> np.ndarray:
     return quaternion_to_matrix(q / np.linalg.norm(q))
 
 
+def random_rotations(n: int, seed: int) -> np.ndarray:
+    """(n, 3, 3) lattice rotations of n grains, drawn in order from one seeded stream (so any subset
+    of elements, e.g. one MPI rank's, gets the same rotations as in the serial run)."""
+    rng = np.random.default_rng(seed)
+    return np.array([random_rotation(rng) for _ in range(n)]).reshape(n, 3, 3)
+
+
 def quaternion_to_matrix(q) -> np.ndarray:
     """Rotation matrix of a unit quaternion (w, x, y, z), scalar first."""
     w, x, y, z = np.asarray(q, float) / np.linalg.norm(q)

@@ -16,6 +16,7 @@ MASS_SI_AMU = 28.0855  # standard atomic weight of silicon
 PS_PER_FS = 1.0e-3  # femtoseconds to picoseconds
 FS_PER_PS = 1.0e3  # picoseconds (1/THz) to femtoseconds
 NM_PER_M = 1.0e9  # metres to nanometres (for plots and logs)
+M_PER_NM = 1.0e-9  # nanometres to metres (scene sizes)
 NS_PER_S = 1.0e9  # seconds to nanoseconds (for plots and logs)
 EV_PER_A2_TO_J_M2 = EV_PER_A3_TO_GPA * GPA_PA * 1.0e-10  # 1 eV/Å^2 in J/m^2 (surface energies), 16.02
 

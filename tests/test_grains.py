@@ -45,3 +45,22 @@ def test_voronoi_grain_count_and_seed(epg):
 def test_bad_elements_per_grain():
     with pytest.raises(InputError, match="elements_per_grain"):
         voronoi_grains(_mesh((False, False, False)), 0.5, seed=1)
+
+
+def test_scene_orientations_follow_the_grains():
+    from msdem.config import block_settings
+    from msdem.scenes.core import scene_mesh
+    from msdem.scenes.run import element_rotations
+
+    dem = block_settings({"scenes": {"v": {"kind": "tension", "cells": [4, 2, 2], "size_nm": [40, 20, 20],
+                                           "grains": "voronoi", "elements_per_grain": 8},
+                                     "r": {"kind": "tension", "cells": [4, 2, 2], "size_nm": [40, 20, 20]}}}, "dem")
+    mesh = scene_mesh("tension", [4, 2, 2], [40, 20, 20])
+    grain = voronoi_grains(mesh, 8, seed=5)
+    rot = element_rotations(dem["scenes"]["v"], mesh, seed=5)
+    for g in range(grain.max() + 1):  # one orientation per grain, a different one for each grain
+        assert np.all(rot[grain == g] == rot[grain == g][0])
+    assert len({r.tobytes() for r in rot}) == grain.max() + 1
+    assert np.allclose(np.einsum("eji,ejk->eik", rot, rot), np.eye(3), atol=1e-12)
+    random = element_rotations(dem["scenes"]["r"], mesh, seed=5)  # the default: every element its own grain
+    assert len({r.tobytes() for r in random}) == mesh.n_elements

@@ -41,15 +41,16 @@ def test_cube_axis_single_crystal_exact():
     assert res["nu"] == pytest.approx(-s12 / s11, abs=1e-9)
 
 
-def test_random_grains_equal_quasi_static_dem_tension():
+@pytest.mark.parametrize("residual_force_rel,bound", [(1e-3, 3e-5), (1e-5, 1e-7)])
+def test_random_grains_equal_quasi_static_dem_tension(residual_force_rel, bound):
+    """The error falls with the quasi-static tolerance (observed: 6.8e-6 / 1.5e-5 at the default 1e-3,
+    2.7e-8 / 1.7e-8 at 1e-5); the symmetric ±ε sweep cancels the DEM's geometric nonlinearity."""
     mesh = _mesh((2, 2, 2))
     rng = np.random.default_rng(7)
     c_e = rotate_stiffness(cubic_tensor(*C_SI) * 1e9, [random_rotation(rng) for _ in range(mesh.n_elements)])
     static = uniaxial_moduli(mesh, c_e)
-    dem = run_tension(LinearElasticLaw(c_e, 2330.0), (2, 2, 2), [20, 20, 20], strain_max=1e-4, increments=2,
-                      stabilize_steps=400, damping=0.05)
-    assert dem["E_GPa"] == pytest.approx(static["E_GPa"], rel=1e-6)  # observed 1e-7
-    # the DEM measures ν from the exact volume, ΔV/V = ε(1 − 2ν) + ε²(ν² − 2ν): a line fitted through
-    # ε = 0, h, 2h (h = 5e-5) has the slope a + 2hb, so its ν exceeds the linear one by h(2ν − ν²)
-    nu = static["nu"]
-    assert dem["nu"] == pytest.approx(nu + 5e-5 * (2 * nu - nu * nu), abs=1e-6)
+    dem = run_tension(LinearElasticLaw(c_e, 2330.0), (2, 2, 2), [20, 20, 20], strain_max=1e-4,
+                      residual_force_rel=residual_force_rel, kinetic_energy_rel=residual_force_rel**2)
+    assert dem["E_GPa"] == pytest.approx(static["E_GPa"], rel=bound)
+    assert dem["nu"] == pytest.approx(static["nu"], abs=bound)
+    assert dem["unstabilized_increments"] == 0

@@ -26,7 +26,8 @@ RUN_AND_LIST = ("import sys; from msdem.cli import main; rc = main(sys.argv[1:])
 
 def test_a_scene_reads_the_properties_json_and_imports_no_jax(tmp_path):
     from msdem.properties import equilibrium_lattice_constant
-    from msdem.scenes.core import hill_average, wave_speeds
+    from msdem.polycrystal import cubic_polycrystal
+    from msdem.scenes.core import wave_speeds
 
     a0 = equilibrium_lattice_constant(PAPER_TABLE2)
     props = {"a0": a0, "C11": 170.0, "C12": 60.0, "C44": 80.0}  # not the set's own: the scene must use these
@@ -40,12 +41,12 @@ def test_a_scene_reads_the_properties_json_and_imports_no_jax(tmp_path):
     assert "JAX_MODULES []" in proc.stdout, proc.stdout
     s = json.loads((out / "summary.json").read_text())
     assert s["a0_A"] == a0
-    bounds = hill_average(170.0, 60.0, 80.0)
+    bounds = cubic_polycrystal(170.0, 60.0, 80.0)
     assert s["bounds"] == json.loads(json.dumps(bounds))
-    hill = bounds["hill"]
-    assert s["theory_m_s"] == pytest.approx(wave_speeds(hill["B_GPa"], hill["G_GPa"], hill["E_GPa"],
+    sc = bounds["self_consistent"]  # wave theory: the self-consistent estimate
+    assert s["theory_m_s"] == pytest.approx(wave_speeds(sc["B_GPa"], sc["G_GPa"], sc["E_GPa"],
                                                         s["density_kg_m3"]), rel=1e-12)
-    assert s["theory_bounds_m_s"]["hill"] == s["theory_m_s"] and set(s["theory_bounds_m_s"]) == set(bounds)
+    assert s["theory_bounds_m_s"]["self_consistent"] == s["theory_m_s"] and set(s["theory_bounds_m_s"]) == set(bounds)
     assert np.isfinite(s["E_GPa"]) and s["seed"] == 3  # dem.seed + index 0
     assert not list(out.glob("checkpoint*"))  # dem.checkpoint_every (20) applied, cleared at the end
 
@@ -118,7 +119,10 @@ def _fake_run(tmp_path, bounds):
         theory = {avg: {"plate": 9000.0, "rod": 8300.0, "shear": 5300.0} for avg in b}
         (d / "summary.json").write_text(json.dumps({"scene": name, "kind": "tension", "elements": 48, "E_GPa": 160.0,
                                                     "nu": 0.22, "wall_s": 1.0, "density_kg_m3": 2329.0, "bounds": b,
-                                                    "theory_bounds_m_s": theory, "theory_m_s": theory["hill"]}))
+                                                    "lateral_stress_max_GPa": 1e-6,
+                                                    "linear_mesh": {"E_GPa": 160.5, "nu": 0.2205},
+                                                    "theory_bounds_m_s": theory,
+                                                    "theory_m_s": theory["self_consistent"]}))
         xr.Dataset({"stress_xx": ("increment", [0.0, 0.16]), "volume_change": ("increment", [0.0, 5.6e-4])},
                    coords={"strain": ("increment", [0.0, 1e-3])}).to_netcdf(d / f"{name}.nc")
         dirs.append(d)
@@ -133,13 +137,16 @@ def test_the_report_uses_the_scenes_bounds_and_refuses_scenes_that_disagree(tmp_
     from msdem.errors import InputError
     from msdem.report.build import build_report
 
-    bounds = {"voigt": _avg(150.0), "reuss": _avg(140.0), "hill": _avg(145.0)}  # not Table 1's constants
+    bounds = {"voigt": _avg(150.0), "reuss": _avg(140.0), "hill": _avg(145.0), "hs_lower": _avg(144.0),
+              "hs_upper": _avg(144.5), "self_consistent": _avg(144.2)}  # not Table 1's constants
     dirs = _fake_run(tmp_path, {"t1": bounds})
     summary = build_report(tmp_path / "targets.json", tmp_path / "fit.json", tmp_path / "props.json",
                            "config/reference/silicon.yaml", dirs, tmp_path / "out")
     assert summary["bounds"] == bounds and summary["hill"] == bounds["hill"]
     assert summary["rule_wall_s"] == {}  # no benchmark file given: none read
-    assert "| E (GPa), t1 (48 el.) | 160.00 | 145.00 | 150.00 | 140.00 |" in (tmp_path / "out" / "report.md").read_text()
+    assert ("| E (GPa), t1 (48 el.) | 160.00 | 160.50 | 144.20 | 144.00 – 144.50 | 145.00 | 150.00 – 140.00 |"
+            in (tmp_path / "out" / "report.md").read_text())
+    assert summary["scenes"]["t1"]["linear_mesh"] == {"E_GPa": 160.5, "nu": 0.2205}
     other = tmp_path / "second"
     other.mkdir()
     dirs = _fake_run(other, {"t1": bounds, "t2": {**bounds, "hill": _avg(146.0)}})

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from msdem.dem.mesh import TetMesh
+from msdem.units import GPA_PA
 
 
 def shape_gradients(mesh: TetMesh) -> tuple[np.ndarray, np.ndarray]:
@@ -53,8 +54,8 @@ def uniaxial_moduli(mesh: TetMesh, stiffness_pa, strain_xx: float = 1e-3) -> dic
     sigma = np.einsum("eijkl,ekl->eij", c, eps)
     mean_sigma = np.einsum("e,eij->ij", vol, sigma) / vol.sum()
     dv = float(np.sum(vol * np.trace(eps, axis1=1, axis2=2)) / vol.sum())
-    return {"E_GPa": float(mean_sigma[0, 0] / strain_xx / 1e9), "nu": 0.5 * (1.0 - dv / strain_xx),
-            "mean_stress_GPa": (mean_sigma / 1e9).tolist(), "strain_xx": strain_xx}
+    return {"E_GPa": float(mean_sigma[0, 0] / strain_xx / GPA_PA), "nu": 0.5 * (1.0 - dv / strain_xx),
+            "mean_stress_GPa": (mean_sigma / GPA_PA).tolist(), "strain_xx": strain_xx}
 
 
 def rotate_stiffness(c_ijkl, rotations) -> np.ndarray:

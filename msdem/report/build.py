@@ -27,7 +27,7 @@ def _load(path):
     return json.loads(Path(path).read_text())
 
 
-def _fig_tension(scenes: dict, hill: dict, outdir: Path) -> list[str]:
+def _fig_tension(scenes: dict, sc: dict, outdir: Path) -> list[str]:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -43,9 +43,10 @@ def _fig_tension(scenes: dict, hill: dict, outdir: Path) -> list[str]:
         ax1.plot(eps * 100, ds["stress_xx"].values, "o-", label=f"{name} ({summary['elements']} el.)")
         ax2.plot(eps * 100, ds["volume_change"].values * 100, "o-", label=f"{name}")
         ds.close()
-    eps = np.linspace(0, max(max(_load_strain(nc)) for _, nc in scenes.values()), 10)
-    ax1.plot(eps * 100, hill["E_GPa"] * eps, "k--", label=f"linear, E_Hill = {hill['E_GPa']:.1f} GPa")
-    ax2.plot(eps * 100, (1 - 2 * hill["nu"]) * eps * 100, "k--", label=f"linear, ν_Hill = {hill['nu']:.3f}")
+    strains = np.concatenate([_load_strain(nc) for _, nc in scenes.values()])
+    eps = np.linspace(strains.min(), strains.max(), 10)
+    ax1.plot(eps * 100, sc["E_GPa"] * eps, "k--", label=f"linear, self-consistent E = {sc['E_GPa']:.1f} GPa")
+    ax2.plot(eps * 100, (1 - 2 * sc["nu"]) * eps * 100, "k--", label=f"linear, self-consistent ν = {sc['nu']:.3f}")
     ax1.set_xlabel("strain (%)")
     ax1.set_ylabel("⟨σ_xx⟩ (GPa)")
     ax1.set_title("Stress–strain (cf. Fig. 3)")
@@ -134,18 +135,20 @@ def build_report(targets_path, fit_path, properties_path, reference_path, scene_
             raise InputError(f"{name}: its bounds differ from {first['scene']}'s (scenes of different potentials)")
     bounds, theory, density = first["bounds"], first["theory_bounds_m_s"], first["density_kg_m3"]
     hill = bounds["hill"]
-    tension = [{"name": n, "elements": s["elements"], "E_GPa": s["E_GPa"], "nu": s["nu"], "wall_s": s["wall_s"]}
-               for n, (s, _) in scenes.items() if s["kind"] == "tension"]
-    waves = {}
+    results = {}  # by scene name: a scene kind may appear several times
     for n, (s, _) in scenes.items():
-        if s["kind"] != "tension":
-            waves[s["kind"]] = {"measured_m_s": s["measured_m_s"], "theory_m_s": theory["hill"][s["kind"]],
-                                "reference_m_s": macro["sound_speed_m_s"][s["kind"]]["value"], "wall_s": s["wall_s"],
-                                "elements": s["elements"], "scene": n}
+        row = {"kind": s["kind"], "elements": s["elements"], "wall_s": s["wall_s"]}
+        if s["kind"] == "tension":
+            row.update({k: s[k] for k in ("E_GPa", "nu", "lateral_stress_max_GPa")})
+            row["linear_mesh"] = s["linear_mesh"]
+        else:
+            row.update({"measured_m_s": s["measured_m_s"], "theory_m_s": theory[THEORY][s["kind"]],
+                        "reference_m_s": macro["sound_speed_m_s"][s["kind"]]["value"]})
+        results[n] = row
     figures = []
     tension_scenes = {n: v for n, v in scenes.items() if v[0]["kind"] == "tension"}
     if tension_scenes:
-        figures += _fig_tension(tension_scenes, hill, outdir)
+        figures += _fig_tension(tension_scenes, bounds[THEORY], outdir)
     for n, (s, nc) in scenes.items():
         if s["kind"] != "tension":
             figures.append(_fig_wave(n, s, nc, macro["sound_speed_m_s"][s["kind"]]["value"], outdir))
@@ -158,8 +161,7 @@ def build_report(targets_path, fit_path, properties_path, reference_path, scene_
         "hill": {"E_GPa": hill["E_GPa"], "nu": hill["nu"], "G_GPa": hill["G_GPa"], "B_GPa": hill["B_GPa"]},
         "bounds": bounds,
         "density_kg_m3": density,
-        "tension": tension,
-        "waves": waves,
+        "scenes": results,
         "fit": {"loss": fit["loss"], "rms_rel_error": fit["rms_rel_error"], "paper_loss": fit["paper_loss"],
                 "paper_rms_rel_error": fit["paper_rms_rel_error"]},
         "rule_wall_s": _rule_times(rule_times),
@@ -169,6 +171,9 @@ def build_report(targets_path, fit_path, properties_path, reference_path, scene_
     text += _extras(stability_md, numerics_json, time_vs_error_json)
     atomic_write_text(outdir / "report.md", text)
     return summary
+
+
+THEORY = "self_consistent"  # the estimate the measured wave speeds are compared with
 
 
 def _extras(stability_md, numerics_json, time_vs_error_json) -> str:
@@ -227,18 +232,37 @@ def _markdown(summary, targets, fit, props, paper_calc, macro, theory, figures) 
            "starts); the stability screen picks among them by transferability.", ""]
     ln += ["## Macroscale: polycrystal", ""]
     b = summary["bounds"]
-    ln += ["| quantity | measured | Hill | Voigt | Reuss | paper reference | wall (s) |", "|---|---|---|---|---|---|---|"]
-    for t in summary["tension"]:
-        ln.append(f"| E (GPa), {t['name']} ({t['elements']} el.) | {t['E_GPa']:.2f} | {b['hill']['E_GPa']:.2f} | "
-                  f"{b['voigt']['E_GPa']:.2f} | {b['reuss']['E_GPa']:.2f} | {macro['polycrystal_E_GPa']['value']:.0f} | {t['wall_s']:.1f} |")
-        ln.append(f"| ν, {t['name']} | {t['nu']:.4f} | {b['hill']['nu']:.4f} | {b['voigt']['nu']:.4f} | "
-                  f"{b['reuss']['nu']:.4f} | {macro['polycrystal_nu']['value']:.2f} | |")
-    for kind, w in summary["waves"].items():
-        ln.append(f"| {kind} speed (m/s), {w['elements']} el. | {w['measured_m_s']:.0f} | {theory['hill'][kind]:.0f} | "
-                  f"{theory['voigt'][kind]:.0f} | {theory['reuss'][kind]:.0f} | {w['reference_m_s']:.0f} | {w['wall_s']:.1f} |")
+    ln += ["| quantity | measured | same mesh, linear law | self-consistent | HS lower – upper | Hill | Voigt – Reuss "
+           "| paper reference | wall (s) |", "|---|---|---|---|---|---|---|---|---|"]
+    for name, t in summary["scenes"].items():
+        if t["kind"] != "tension":
+            continue
+        lin = t["linear_mesh"]
+        ln.append(f"| E (GPa), {name} ({t['elements']} el.) | {t['E_GPa']:.2f} | {lin['E_GPa']:.2f} | "
+                  f"{b['self_consistent']['E_GPa']:.2f} | {b['hs_lower']['E_GPa']:.2f} – {b['hs_upper']['E_GPa']:.2f} | "
+                  f"{b['hill']['E_GPa']:.2f} | {b['voigt']['E_GPa']:.2f} – {b['reuss']['E_GPa']:.2f} | "
+                  f"{macro['polycrystal_E_GPa']['value']:.0f} | {t['wall_s']:.1f} |")
+        ln.append(f"| ν, {name} | {t['nu']:.4f} | {lin['nu']:.4f} | {b['self_consistent']['nu']:.4f} | "
+                  f"{b['hs_lower']['nu']:.4f} – {b['hs_upper']['nu']:.4f} | {b['hill']['nu']:.4f} | "
+                  f"{b['voigt']['nu']:.4f} – {b['reuss']['nu']:.4f} | {macro['polycrystal_nu']['value']:.2f} | |")
+    for name, w in summary["scenes"].items():
+        if w["kind"] == "tension":
+            continue
+        k = w["kind"]
+        ln.append(f"| {k} speed (m/s), {name} ({w['elements']} el.) | {w['measured_m_s']:.0f} | – | "
+                  f"{theory['self_consistent'][k]:.0f} | {theory['hs_lower'][k]:.0f} – {theory['hs_upper'][k]:.0f} | "
+                  f"{theory['hill'][k]:.0f} | {theory['voigt'][k]:.0f} – {theory['reuss'][k]:.0f} | "
+                  f"{w['reference_m_s']:.0f} | {w['wall_s']:.1f} |")
     ln += ["", f"Density of the samples: {summary['density_kg_m3']:.1f} kg/m³ (reference "
-           f"{macro['density_kg_m3']['value']:.0f} kg/m³). Theory: Hill/Voigt/Reuss averages of our fitted cubic constants "
-           "(plate √((B+4G/3)/ρ), rod √(E/ρ), shear √(G/ρ)).", ""]
+           f"{macro['density_kg_m3']['value']:.0f} kg/m³). Theory from our fitted cubic constants: the self-consistent "
+           "(Hershey–Kröner) estimate, the Hashin–Shtrikman bounds, Hill and the Voigt–Reuss bounds of a random "
+           "polycrystal (msdem/polycrystal.py; plate √((B+4G/3)/ρ), rod √(E/ρ), shear √(G/ρ)). 'Same mesh, linear "
+           "law': the static homogenization of the scene's own mesh and orientations with each element's rotated "
+           "cubic C (msdem/dem/homogenize.py), the answer this discretization must give. One constant-strain "
+           "tetrahedron per grain constrains the grains more than a real aggregate does, so that answer lies above "
+           "the Hashin–Shtrikman upper bound: the discretization's stiffening, not the potential's "
+           "(benchmarks/grain_convergence.py: it falls towards the self-consistent value as grains span more elements).",
+           ""]
     ln += ["## Figures", ""]
     for f in figures:
         ln += [f"![{f}]({f})", ""]

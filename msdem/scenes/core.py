@@ -19,25 +19,16 @@ from pathlib import Path
 
 import numpy as np
 
-from msdem.dem.mesh import box_mesh
+from msdem.dem.mesh import TetMesh, box_mesh
 from msdem.dem.model import DEM
-from msdem.units import GPA_PA, NS_PER_S
+from msdem.polycrystal import cubic_polycrystal
+from msdem.units import GPA_PA, M_PER_NM, NS_PER_S
 
 log = logging.getLogger(__name__)
 
-NM = 1.0e-9
 
 
-def hill_average(c11, c12, c44) -> dict:
-    """Voigt, Reuss and Hill moduli of a random polycrystal of a cubic crystal (GPa)."""
-    b = (c11 + 2 * c12) / 3.0
-    g_v = (c11 - c12 + 3 * c44) / 5.0
-    g_r = 5.0 * (c11 - c12) * c44 / (4 * c44 + 3 * (c11 - c12))
-    out = {}
-    for name, g in (("voigt", g_v), ("reuss", g_r), ("hill", 0.5 * (g_v + g_r))):
-        e = 9 * b * g / (3 * b + g)
-        out[name] = {"B_GPa": b, "G_GPa": g, "E_GPa": e, "nu": (3 * b - 2 * g) / (2 * (3 * b + g))}
-    return out
+hill_average = cubic_polycrystal  # every estimate (Voigt, Reuss, Hill, HS, self-consistent): msdem.polycrystal
 
 
 def wave_speeds(b_gpa, g_gpa, e_gpa, density) -> dict:
@@ -72,6 +63,15 @@ def _restore(state, law, saved) -> None:
     law.load_state_dict(saved["law"])
 
 
+PERIODIC = {"tension": (True, False, False), "plate": (False, True, True), "rod": (False, False, False),
+            "shear": (False, True, True)}  # which box faces each scene kind identifies
+
+
+def scene_mesh(kind: str, cells, size_nm) -> TetMesh:
+    """The box mesh of a scene: `cells` cubes (6 tetrahedra each) over size_nm, periodic as PERIODIC[kind]."""
+    return box_mesh(cells, np.asarray(size_nm, float) * M_PER_NM, periodic=PERIODIC[kind])
+
+
 def tension_path(strain_max: float, increments: int) -> np.ndarray:
     """Target strains of the quasi-static tension: up to +strain_max in `increments` steps, then down
     to −strain_max in 2·increments (the fit uses this symmetric sweep, so the even-order terms of
@@ -92,7 +92,7 @@ def run_tension(law, cells, size_nm, strain_max=1e-3, increments=2, deform_steps
     the force one increment induces (ρc²·Δε·A, c the largest wave speed, A the mean face area) and the
     kinetic energy below kinetic_energy_rel × the strain energy of one increment (½ρc²Δε²V). E and ν
     from line fits of ⟨σ_xx⟩ and V/V0 − 1 over the symmetric sweep +strain_max → −strain_max."""
-    mesh = box_mesh(cells, np.asarray(size_nm) * NM, periodic=(True, False, False))
+    mesh = scene_mesh("tension", cells, size_nm)
     dem = DEM(mesh, law, dt_safety=dt_safety, comm=comm)
     state = dem.initial_state()
     lx0 = mesh.period[0]
@@ -183,12 +183,11 @@ def run_wave(law, kind, cells, size_nm, velocity_m_s=1.0, travel_fraction=0.75, 
     (v0·(1 − cos πt/τ)/2 over τ = ramp_elements·h/c, so the front carries no wavelengths the
     mesh cannot resolve, and for the rod none short against its width); the front speed from a
     linear fit of the half-amplitude arrival times at probe planes."""
-    periodic = {"plate": (False, True, True), "rod": (False, False, False), "shear": (False, True, True)}[kind]
     component = 1 if kind == "shear" else 0
-    mesh = box_mesh(cells, np.asarray(size_nm) * NM, periodic=periodic)
+    mesh = scene_mesh(kind, cells, size_nm)
     dem = DEM(mesh, law, dt_safety=dt_safety, comm=comm)
     state = dem.initial_state()
-    length = size_nm[0] * NM
+    length = size_nm[0] * M_PER_NM
     x = mesh.nodes[:, 0]
     planes = np.unique(np.round(x / (length / cells[0])).astype(int))
     plane_of = np.round(x / (length / cells[0])).astype(int)

@@ -35,16 +35,44 @@ def scene_constants(properties) -> dict:
     return {k: float(props[k]) for k in ("a0", "C11", "C12", "C44")}
 
 
-def build_sample_law(params, n_elements: int, dem: dict, seed: int, cubic_gpa, comm=None, a_A=None):
+def element_rotations(sc: dict, mesh, seed: int) -> np.ndarray:
+    """(E, 3, 3) lattice rotation of every element of a scene: `grains: random` one random grain per
+    element; `grains: voronoi` seeded Voronoi grains of about `elements_per_grain` elements, one
+    random orientation each (msdem.dem.mesh.voronoi_grains)."""
+    from msdem.crystal import random_rotations
+    from msdem.dem.mesh import voronoi_grains
+
+    if sc["grains"] == "random":
+        return random_rotations(mesh.n_elements, seed)
+    grain = voronoi_grains(mesh, sc["elements_per_grain"], seed)
+    return random_rotations(int(grain.max()) + 1, seed)[grain]
+
+
+def linear_mesh_moduli(mesh, rotations, cubic_gpa) -> dict:
+    """E_GPa and nu of the scene's own mesh and orientations with each element's rotated cubic C
+    (static, msdem.dem.homogenize): what a quasi-static tension with these grains must give."""
+    from msdem.dem.homogenize import rotate_stiffness, uniaxial_moduli
+    from msdem.polycrystal import cubic_tensor
+    from msdem.units import GPA_PA
+
+    res = uniaxial_moduli(mesh, rotate_stiffness(cubic_tensor(*cubic_gpa) * GPA_PA, rotations))
+    return {"E_GPa": res["E_GPa"], "nu": res["nu"]}
+
+
+def build_sample_law(params, n_elements: int, dem: dict, seed: int, cubic_gpa, comm=None, a_A=None,
+                     rotations=None):
     """The elements' samples (this rank's share of them when distributed: the orientations are drawn
     for all elements from one stream, so a distributed run has the serial run's samples); `a_A` the
-    potential's a0 (None: searched for by the sample back end)."""
+    potential's a0 (None: searched for by the sample back end); `rotations` (E, 3, 3) of all elements
+    (None: one random grain per element from `seed`)."""
     from msdem.crystal import random_rotations
     from msdem.dem.coupling import SampleLaw
     from msdem.dem.parallel import SerialComm
 
     comm = comm or SerialComm()
-    rotations = random_rotations(n_elements, seed)[comm.owned(n_elements)]
+    if rotations is None:
+        rotations = random_rotations(n_elements, seed)
+    rotations = np.asarray(rotations)[comm.owned(n_elements)]
     s = dem["sample"]
     kwargs = dict(n_cells=int(s["cells"]), a_A=a_A, fmax_eV_A=float(s["fmax_eV_A"]), skin_A=float(s["skin_A"]),
                   predict=bool(s["predict"]), fmax_rel=None if s["fmax_rel"] is None else float(s["fmax_rel"]),
@@ -76,7 +104,7 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     `checkpoint_every` None: the config's dem.checkpoint_every."""
     from msdem.dem.parallel import SerialComm
     from msdem.polycrystal import cubic_polycrystal
-    from msdem.scenes.core import run_tension, run_wave, wave_speeds
+    from msdem.scenes.core import run_tension, run_wave, scene_mesh, wave_speeds
     from msdem.tersoff.params import TersoffParams
 
     comm = comm or SerialComm()
@@ -99,7 +127,9 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     if seed is None:  # every scene its own orientations (the paper randomizes each experiment independently)
         seed = int(sc["seed"]) if sc["seed"] is not None else dem["seed"] + list(dem["scenes"]).index(scene)
     t0 = time.perf_counter()
-    law = build_sample_law(params, n_elements, dem, seed, cubic, comm, a_A=props["a0"])
+    mesh = scene_mesh(sc["kind"], cells, sc["size_nm"])
+    rotations = element_rotations(sc, mesh, seed)
+    law = build_sample_law(params, n_elements, dem, seed, cubic, comm, a_A=props["a0"], rotations=rotations)
     setup_s = time.perf_counter() - t0
     theory_bounds = {name: wave_speeds(b["B_GPa"], b["G_GPa"], b["E_GPa"], law.density_kg_m3)
                      for name, b in bounds.items()}
@@ -140,6 +170,7 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     if kind == "tension":
         summary.update({k: res[k] for k in ("E_GPa", "nu", "lateral_stress_max_GPa", "hysteresis_GPa",
                                             "steps_per_increment", "unstabilized_increments")})
+        summary["linear_mesh"] = linear_mesh_moduli(mesh, rotations, cubic)
     else:
         summary.update({"measured_m_s": res["measured_m_s"], "probe_x_m": res["probe_x_m"],
                         "arrival_s": res["arrival_s"]})

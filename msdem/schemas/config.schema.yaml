@@ -265,6 +265,8 @@ properties:
             travel_fraction: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.75, description: "waves: run until the front has crossed this fraction of the box"}
             ramp_elements: {type: number, exclusiveMinimum: 0, default: 12.0, description: "waves: the drive ramps up over the time the front takes to cross this many elements"}
             seed: {type: [integer, "null"], minimum: 0, default: null, description: "orientation seed; null = dem.seed + the scene's index in dem.scenes"}
+            grains: {enum: [random, voronoi], default: random, description: "random = every element its own randomly oriented grain (the paper); voronoi = seeded Voronoi grains of about elements_per_grain elements, one random orientation each"}
+            elements_per_grain: {type: number, minimum: 1, default: 24, description: "grains: voronoi: mean number of elements per grain (the mesh's elements over the number of Voronoi sites)"}
   stability:
     type: object
     additionalProperties: false
