@@ -143,7 +143,9 @@ def build_report(targets_path, fit_path, properties_path, reference_path, scene_
             row["linear_mesh"] = s["linear_mesh"]
         else:
             row.update({"measured_m_s": s["measured_m_s"], "theory_m_s": theory[THEORY][s["kind"]],
-                        "reference_m_s": macro["sound_speed_m_s"][s["kind"]]["value"]})
+                        "reference_m_s": macro["sound_speed_m_s"][s["kind"]]["value"],
+                        "linear_reference_m_s": s["linear_reference_m_s"],
+                        "linear_reference_rel": s["linear_reference_rel"]})
         results[n] = row
     figures = []
     tension_scenes = {n: v for n, v in scenes.items() if v[0]["kind"] == "tension"}
@@ -249,7 +251,8 @@ def _markdown(summary, targets, fit, props, paper_calc, macro, theory, figures) 
         if w["kind"] == "tension":
             continue
         k = w["kind"]
-        ln.append(f"| {k} speed (m/s), {name} ({w['elements']} el.) | {w['measured_m_s']:.0f} | – | "
+        ln.append(f"| {k} speed (m/s), {name} ({w['elements']} el.) | {w['measured_m_s']:.0f} | "
+                  f"{w['linear_reference_m_s']:.0f} ({100 * w['linear_reference_rel']:+.3f} %) | "
                   f"{theory['self_consistent'][k]:.0f} | {theory['hs_lower'][k]:.0f} – {theory['hs_upper'][k]:.0f} | "
                   f"{theory['hill'][k]:.0f} | {theory['voigt'][k]:.0f} – {theory['reuss'][k]:.0f} | "
                   f"{w['reference_m_s']:.0f} | {w['wall_s']:.1f} |")
@@ -257,8 +260,10 @@ def _markdown(summary, targets, fit, props, paper_calc, macro, theory, figures) 
            f"{macro['density_kg_m3']['value']:.0f} kg/m³). Theory from our fitted cubic constants: the self-consistent "
            "(Hershey–Kröner) estimate, the Hashin–Shtrikman bounds, Hill and the Voigt–Reuss bounds of a random "
            "polycrystal (msdem/polycrystal.py; plate √((B+4G/3)/ρ), rod √(E/ρ), shear √(G/ρ)). 'Same mesh, linear "
-           "law': the static homogenization of the scene's own mesh and orientations with each element's rotated "
-           "cubic C (msdem/dem/homogenize.py), the answer this discretization must give. One constant-strain "
+           "law': for tension the static homogenization of the scene's own mesh and orientations with each element's "
+           "rotated cubic C (msdem/dem/homogenize.py), for waves the same run (mesh, orientations, time step, drive) "
+           "with that linear law in place of the samples: the answer this discretization must give; the "
+           "difference is what the atomic samples add (nonlinearity at the wave's strain, relaxation error). One constant-strain "
            "tetrahedron per grain constrains the grains more than a real aggregate does, so that answer lies above "
            "the Hashin–Shtrikman upper bound: the discretization's stiffening, not the potential's "
            "(benchmarks/grain_convergence.py: it falls towards the self-consistent value as grains span more elements).",

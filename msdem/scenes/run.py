@@ -174,6 +174,19 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     else:
         summary.update({"measured_m_s": res["measured_m_s"], "probe_x_m": res["probe_x_m"],
                         "arrival_s": res["arrival_s"]})
+        # the same mesh, orientations, dt and drive with each element's rotated relaxed cubic C: what
+        # the samples add to linear elasticity (physical nonlinearity and the method's own errors)
+        from msdem.scenes.linear_reference import linear_wave
+
+        t1 = time.perf_counter()
+        ref = linear_wave(law, cubic, kind, cells, sc["size_nm"], velocity_m_s=sc["velocity_m_s"],
+                          travel_fraction=sc["travel_fraction"], ramp_elements=sc["ramp_elements"],
+                          expected_speed_m_s=theory[kind], dt_safety=dem["dt_safety"], comm=comm)
+        if ref["dt_s"] != res["dt_s"]:
+            raise RuntimeError(f"{scene}: the linear rerun took dt {ref['dt_s']} s, the scene {res['dt_s']} s")
+        summary.update({"linear_reference_m_s": ref["measured_m_s"],
+                        "linear_reference_rel": res["measured_m_s"] / ref["measured_m_s"] - 1.0,
+                        "linear_reference_wall_s": time.perf_counter() - t1})
     if comm.is_root:  # the others computed the same vertex history; only their samples differ
         outdir.mkdir(parents=True, exist_ok=True)
         (_write_tension_nc if kind == "tension" else _write_wave_nc)(outdir / f"{scene}.nc", res)
