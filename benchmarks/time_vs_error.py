@@ -2,6 +2,10 @@
 sweep of knobs, in one run; errors relative to the `full` mode.
 
     python benchmarks/time_vs_error.py [--threads 2] [--out results/benchmarks]
+    python benchmarks/time_vs_error.py --wave-cells 16 2 2 --tension-cells 2 2 2 --only full "full fmax=1e-4" [--old]
+
+`--old` runs every setting with the warm start before issue 16 (no internal-strain prediction, the
+absolute tolerance alone: dem.sample.predict false, fmax_rel null), for a before/after comparison.
 
 Writes time_vs_error.json {reference: "full", modes: [{name, settings, wall_s, error_rel: {E, nu,
 plate, rod, shear}}]} and the Pareto plot time_vs_error.png.
@@ -34,21 +38,25 @@ WAVE = {"cells": (24, 3, 3), "size_nm": (240, 30, 30)}
 RAMP = {"plate": 8, "rod": 12, "shear": 8}
 
 
-def run_setting(params, cubic, theory, s, seed=1):
+def run_setting(params, cubic, theory, s, seed=1, old=False):
+    import numpy as np
+
     from msdem.scenes.core import run_tension, run_wave
     from msdem.scenes.run import build_sample_law, dem_settings
 
-    dem = dem_settings({"dem": {"sample": {"cells": s["cells"], "fmax_eV_A": s["fmax"]},
-                                "coupling": {"mode": s["mode"], "tol": s.get("tol", 1e-4)}}})
+    sample = {"cells": s["cells"], "fmax_eV_A": s["fmax"]}
+    if old:
+        sample.update(predict=False, fmax_rel=None)
+    dem = dem_settings({"dem": {"sample": sample, "coupling": {"mode": s["mode"], "tol": s.get("tol", 1e-4)}}})
     out, walls = {}, {}
     t0 = time.perf_counter()
-    law = build_sample_law(params, 6 * 27, dem, seed, cubic)
+    law = build_sample_law(params, 6 * int(np.prod(TENSION["cells"])), dem, seed, cubic)
     r = run_tension(law, TENSION["cells"], TENSION["size_nm"], dt_safety=s["dt"])
     out["E"], out["nu"] = r["E_GPa"], r["nu"]
     walls["tension"] = time.perf_counter() - t0
     for kind in ("plate", "rod", "shear"):
         t1 = time.perf_counter()
-        law = build_sample_law(params, 6 * 24 * 9, dem, seed, cubic)
+        law = build_sample_law(params, 6 * int(np.prod(WAVE["cells"])), dem, seed, cubic)
         r = run_wave(law, kind, WAVE["cells"], WAVE["size_nm"], expected_speed_m_s=theory[kind],
                      ramp_elements=RAMP[kind], dt_safety=s["dt"])
         out[kind] = r["measured_m_s"]
@@ -63,7 +71,16 @@ def main():
     ap.add_argument("--potential", default="config/potentials/paper_table2.tersoff")
     ap.add_argument("--fmax-ref", type=float, default=1e-6, help="relaxation tolerance of the reference, eV/Å")
     ap.add_argument("--with-n3", action="store_true", help="also n = 3 samples (216 atoms, slow)")
+    ap.add_argument("--old", action="store_true", help="the warm start before issue 16 (no prediction, absolute tolerance)")
+    ap.add_argument("--only", nargs="+", default=None, help="run only these settings (by name; the reference first)")
+    ap.add_argument("--wave-cells", nargs=3, type=int, default=None, help=f"wave mesh cells (default {WAVE['cells']})")
+    ap.add_argument("--tension-cells", nargs=3, type=int, default=None,
+                    help=f"tension mesh cells (default {TENSION['cells']})")
     args = ap.parse_args()
+    if args.wave_cells:  # 10 nm per cell, as the default scenes
+        WAVE.update(cells=tuple(args.wave_cells), size_nm=tuple(10 * c for c in args.wave_cells))
+    if args.tension_cells:
+        TENSION.update(cells=tuple(args.tension_cells), size_nm=tuple(10 * c for c in args.tension_cells))
     os.environ["NUMBA_NUM_THREADS"] = str(args.threads)
     import matplotlib
 
@@ -83,8 +100,14 @@ def main():
     density = density_kg_m3(8 * MASS_SI_AMU, props["a0"] ** 3)
     theory = wave_speeds(hill["B_GPa"], hill["G_GPa"], hill["E_GPa"], density)
     rows = []
-    for name, s in settings(args.fmax_ref, args.with_n3):
-        vals, wall, walls = run_setting(params, cubic, theory, s)
+    chosen = settings(args.fmax_ref, args.with_n3)
+    if args.only:
+        unknown = set(args.only) - {name for name, _ in chosen}
+        if unknown:
+            raise SystemExit(f"--only: unknown settings {sorted(unknown)}")
+        chosen = [(name, s) for name, s in chosen if name in args.only]
+    for name, s in chosen:
+        vals, wall, walls = run_setting(params, cubic, theory, s, old=args.old)
         rows.append({"name": name, "settings": s, "wall_s": wall, "scene_wall_s": walls, "values": vals})
         print(f"{name:32s} {wall:8.1f} s  " + "  ".join(f"{k}={v:.5g}" for k, v in vals.items()), flush=True)
     ref = rows[0]["values"]
@@ -93,7 +116,8 @@ def main():
         r["speedup"] = rows[0]["wall_s"] / r["wall_s"]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    result = {"reference": "full", "reference_fmax_eV_A": args.fmax_ref, "potential": args.potential, "threads": args.threads,
+    result = {"reference": chosen[0][0], "reference_fmax_eV_A": args.fmax_ref, "potential": args.potential,
+              "threads": args.threads, "warm_start": "affine (before issue 16)" if args.old else "predicted",
               "scenes": {"tension": TENSION, "waves": WAVE}, "theory_hill": {**theory, "E": hill["E_GPa"], "nu": hill["nu"]},
               "modes": rows}
     atomic_write_json(out / "time_vs_error.json", result)
@@ -113,9 +137,10 @@ def main():
     good = [r for r in rows[1:] if max(r["error_rel"].values()) < 0.005]
     best = max(good, key=lambda r: r["speedup"]) if good else None
     if best:
-        tangent = next(r for r in rows if r["name"] == "tangent")
-        print(f"best within 0.5 %: {best['name']}, {best['speedup']:.1f}x faster than full; "
-              f"tangent takes {tangent['wall_s']:.1f} s vs {best['wall_s']:.1f} s")
+        print(f"best within 0.5 %: {best['name']}, {best['speedup']:.1f}x faster than full")
+        tangent = next((r for r in rows if r["name"] == "tangent"), None)
+        if tangent:
+            print(f"tangent takes {tangent['wall_s']:.1f} s vs {best['wall_s']:.1f} s")
 
 
 if __name__ == "__main__":

@@ -74,3 +74,19 @@ def test_reference_law_is_each_elements_rotated_cubic_stiffness(constants):
     got = ref.stress(np.broadcast_to(np.eye(3) + e, (3, 3, 3)).copy())[1]
     assert np.allclose(got, expect, rtol=0, atol=1e-12 * np.abs(expect).max())
     assert ref.density_kg_m3 == law.density_kg_m3 and ref.max_wave_speed() == law.max_wave_speed()
+
+
+def test_tension_moduli_equal_the_linear_law(constants):
+    """Quasi-static tension (2 x 2 x 2 cells, 8-atom samples, the symmetric ±1e-3 sweep): E and ν of the
+    sample-coupled run against its linear rerun, the issue's bounds 5e-4 relative / 5e-4 absolute
+    (measured 3.2e-5 / -1.0e-5; the old warm start gave 5.0e-5 / -2.8e-5: at strains of 1e-3 the
+    dead band is a small part of the increments, so this comparison does not single it out)."""
+    from msdem.scenes.core import run_tension
+    from msdem.scenes.linear_reference import linear_tension
+
+    params, a0, cubic = constants
+    law = build_sample_law(params, 48, dem_settings({"dem": {"sample": {"cells": 1}}}), 3, cubic, a_A=a0)
+    res = run_tension(law, (2, 2, 2), (20, 20, 20))
+    out = compare(res, linear_tension(law, cubic, (2, 2, 2), (20, 20, 20)))
+    assert out["dt_equal"]
+    assert abs(out["E_rel"]) < 5e-4 and abs(out["nu_abs"]) < 5e-4, out
