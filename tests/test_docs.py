@@ -78,14 +78,64 @@ def test_placeholders_fill_and_fail_by_name():
 
 
 def test_scene_table_reads_scenes_by_name():
+    """Tension against the self-consistent bounds and the same mesh's linear law, waves against their
+    theory_m_s and linear rerun; a scene's rows come from its own keys (scenes.<name>.*), not its position."""
     src = {"reference": {"macroscale": {"polycrystal_E_GPa": {"value": 160.0}, "polycrystal_nu": {"value": 0.22},
                                          "sound_speed_m_s": {"rod": {"value": 8290.0}}}},
-           "baseline": {"values": {"hill.E_GPa": 164.5, "hill.nu": 0.2229, "scenes.tension_48.E_GPa": 163.0,
-                                   "scenes.tension_48.nu": 0.2254, "scenes.rod.measured_m_s": 8400.4,
-                                   "scenes.rod.theory_m_s": 8406.0}}}
+           "baseline": {"values": {"hill.E_GPa": 164.5, "hill.nu": 0.2229, "bounds.self_consistent.E_GPa": 164.72,
+                                   "bounds.self_consistent.nu": 0.22269, "scenes.tension_48.E_GPa": 163.0,
+                                   "scenes.tension_48.nu": 0.2254, "scenes.tension_48.linear_mesh_E_rel": 3.2e-5,
+                                   "scenes.tension_48.linear_mesh_nu_abs": -1.04e-5,
+                                   "scenes.tension_48.linear_mesh.E_GPa": 162.99,
+                                   "scenes.rod.measured_m_s": 8400.4, "scenes.rod.theory_m_s": 8406.0,
+                                   "scenes.rod.linear_reference_rel": 1.14e-4, "scenes.shear.measured_m_s": 5300.0}}}
     table = docs.table_scenes(src)
-    assert "| `tension_48` | E 163.00 GPa, ν 0.2254 | E 164.50 GPa, ν 0.2229 | E 160 GPa, ν 0.22 |" in table
-    assert "| `rod` | 8400 m/s | 8406 m/s | 8290 m/s |" in table
+    assert ("| `tension_48` | E 163.00 GPa, ν 0.2254 | E +3.2e-05, ν −1.0e−05 | E 164.72 GPa, ν 0.2227 "
+            "| E 160 GPa, ν 0.22 |") in table
+    assert "| `rod` | 8400 m/s | +1.1e-04 | 8406 m/s | 8290 m/s |" in table
+    assert "| `shear` | 5300 m/s | – | – | – |" in table  # what a scene lacks shows as –, not another's value
+    assert "164.50" not in table and "linear_mesh" not in table  # Hill is not the theory; sub-keys are no scenes
+    assert len(table.splitlines()) == 2 + 3
+
+
+def _grains_source():
+    est = {k: {"E_GPa": e, "nu": nu} for k, e, nu in (("voigt", 165.0, 0.21), ("hs_upper", 151.5, 0.23),
+                                                      ("self_consistent", 150.0, 0.24), ("hill", 149.25, 0.245),
+                                                      ("hs_lower", 148.5, 0.25), ("reuss", 135.0, 0.26))}
+    rows = [{"elements_per_grain": 1.0, "grains_mean": 96.0, "E_GPa_mean": 153.0, "E_GPa_std": 0.25,
+             "E_rel_self_consistent": 0.02, "nu_mean": 0.2312, "nu_std": 0.0004},
+            {"elements_per_grain": 23.5, "grains_mean": 4.25, "E_GPa_mean": 149.7, "E_GPa_std": 1.5,
+             "E_rel_self_consistent": -0.002, "nu_mean": 0.2401, "nu_std": 0.0021}]
+    return {"grain_convergence": {"estimates": est, "rows": rows, "cells": [2, 2, 2], "elements": 48, "seeds": 3,
+                                  "cubic_GPa": [160.0, 60.0, 80.0]}}
+
+
+def test_grain_table_rows_and_estimates():
+    table = docs.table_grains(_grains_source())
+    lines = table.splitlines()
+    assert lines[2] == "| 1.0 | 96 | 153.00 ± 0.25 | +2.000 % | 0.2312 ± 0.0004 |"
+    assert lines[3] == "| 23.5 | 4 | 149.70 ± 1.50 | −0.200 % | 0.2401 ± 0.0021 |"
+    # the estimates relative to the self-consistent E, computed, in order from Voigt down to Reuss
+    assert lines[4:] == ["| Voigt | – | 165.00 | +10.000 % | 0.2100 |",
+                         "| Hashin–Shtrikman upper | – | 151.50 | +1.000 % | 0.2300 |",
+                         "| self-consistent | – | 150.00 | +0.000 % | 0.2400 |",
+                         "| Hill | – | 149.25 | −0.500 % | 0.2450 |",
+                         "| Hashin–Shtrikman lower | – | 148.50 | −1.000 % | 0.2500 |",
+                         "| Reuss | – | 135.00 | −10.000 % | 0.2600 |"]
+
+
+def test_grain_table_from_the_committed_study():
+    """The committed JSON renders (every row, every estimate) and a missing key is named."""
+    src = docs.load_sources(ROOT)
+    study = src["grain_convergence"]
+    table = docs.render("{{ table:grains }}", src, "t")
+    assert len(table.splitlines()) == 2 + len(study["rows"]) + len(docs.GRAIN_ESTIMATES)
+    first = study["rows"][0]
+    assert f"| {first['E_GPa_mean']:.2f} ± {first['E_GPa_std']:.2f} |" in table
+    broken = _grains_source()
+    del broken["grain_convergence"]["rows"][0]["E_GPa_std"]
+    with pytest.raises(InputError, match="table 'grains' needs 'E_GPa_std'"):
+        docs.render("{{ table:grains }}", broken, "t")
 
 
 def test_record_stores_the_last_json_line_with_its_context(tmp_path):

@@ -24,6 +24,7 @@ import sys
 from pathlib import Path
 
 from msdem.errors import InputError
+from msdem.report.build import THEORY  # the estimate the scenes are compared with
 
 #: every file a doc may quote, relative to the repository root (JSON, or YAML for reference data)
 SOURCES: dict[str, str] = {
@@ -33,6 +34,7 @@ SOURCES: dict[str, str] = {
     "bench_tersoff": "docs/data/bench_tersoff.json",
     "bench_samples": "docs/data/bench_samples_1thread.json",
     "bench_fit": "docs/data/bench_fit.json",
+    "grain_convergence": "docs/data/grain_convergence.json",
 }
 #: the rendered docs (docs/templates/<name>.md.in -> docs/<name>.md)
 DOCS: tuple[str, ...] = ("results", "performance")
@@ -105,30 +107,67 @@ def table_properties(src: dict) -> str:
     return "\n".join(rows)
 
 
-SCENE_KEY = re.compile(r"^scenes\.([^.]+)\.(E_GPa|nu|measured_m_s|theory_m_s)$")
+SCENE_KEY = re.compile(r"^scenes\.([^.]+)\.(E_GPa|nu|measured_m_s|theory_m_s|linear_mesh_E_rel|linear_mesh_nu_abs"
+                       r"|linear_reference_rel)$")
+
+
+def _pct(x: float) -> str:
+    return fmt_value(100 * x, "+.3f") + " %"
 
 
 def table_scenes(src: dict) -> str:
-    """The DEM scenes of the baseline (scenes.<scene>.E_GPa|nu for tension, .measured_m_s|theory_m_s for waves)."""
+    """The DEM scenes of the baseline by name: measured, the samples against the same mesh with the linear
+    law (tension: scenes.<scene>.linear_mesh_E_rel, linear_mesh_nu_abs; waves: linear_reference_rel), the
+    self-consistent estimate (bounds.self_consistent for tension, scenes.<scene>.theory_m_s for waves) and
+    the paper's reference."""
     values, macro = src["baseline"]["values"], src["reference"]["macroscale"]
     scenes: dict[str, dict] = {}
     for key, value in values.items():
         m = SCENE_KEY.match(key)
         if m:
             scenes.setdefault(m.group(1), {})[m.group(2)] = value
-    rows = ["| scene | measured | theory (Hill) | paper reference |", "|---|---|---|---|"]
+    rows = ["| scene | measured | samples / same mesh with the linear law − 1 (ν: difference) "
+            "| theory (self-consistent) | paper reference |", "|---|---|---|---|---|"]
     for name, v in scenes.items():
         if "E_GPa" in v or "nu" in v:
             meas = ", ".join(filter(None, [f"E {v['E_GPa']:.2f} GPa" if "E_GPa" in v else "",
                                            f"ν {v['nu']:.4f}" if "nu" in v else ""]))
-            hill = f"E {values['hill.E_GPa']:.2f} GPa, ν {values['hill.nu']:.4f}"
+            lin = ", ".join(filter(None, [f"E {fmt_value(v['linear_mesh_E_rel'], '+.1e')}"
+                                          if "linear_mesh_E_rel" in v else "",
+                                          f"ν {fmt_value(v['linear_mesh_nu_abs'], '+.1e')}"
+                                          if "linear_mesh_nu_abs" in v else ""])) or "–"
+            theory = (f"E {values[f'bounds.{THEORY}.E_GPa']:.2f} GPa, "
+                      f"ν {values[f'bounds.{THEORY}.nu']:.4f}")
             ref = f"E {macro['polycrystal_E_GPa']['value']:g} GPa, ν {macro['polycrystal_nu']['value']:g}"
         else:
             meas = f"{v['measured_m_s']:.0f} m/s" if "measured_m_s" in v else "–"
-            hill = f"{v['theory_m_s']:.0f} m/s" if "theory_m_s" in v else "–"
+            lin = fmt_value(v["linear_reference_rel"], "+.1e") if "linear_reference_rel" in v else "–"
+            theory = f"{v['theory_m_s']:.0f} m/s" if "theory_m_s" in v else "–"
             speed = macro["sound_speed_m_s"].get(name)  # the wave scenes are named after their kind
             ref = f"{speed['value']:g} m/s" if speed else "–"
-        rows.append(f"| `{name}` | {meas} | {hill} | {ref} |")
+        rows.append(f"| `{name}` | {meas} | {lin} | {theory} | {ref} |")
+    return "\n".join(rows)
+
+
+GRAIN_ESTIMATES = (("voigt", "Voigt"), ("hs_upper", "Hashin–Shtrikman upper"),
+                   ("self_consistent", "self-consistent"), ("hill", "Hill"),
+                   ("hs_lower", "Hashin–Shtrikman lower"), ("reuss", "Reuss"))
+
+
+def table_grains(src: dict) -> str:
+    """E and ν of the grain-convergence study (benchmarks/grain_convergence.py) against elements per grain,
+    mean ± standard deviation over seeds, then the estimates of the same cubic constants."""
+    g = src["grain_convergence"]
+    sc = g["estimates"][THEORY]["E_GPa"]
+    rows = ["| elements per grain | grains (mean) | E (GPa), mean ± sd | E / E_self-consistent − 1 "
+            "| ν, mean ± sd |", "|---|---|---|---|---|"]
+    for r in g["rows"]:
+        rows.append(f"| {r['elements_per_grain']:.1f} | {r['grains_mean']:.0f} | {r['E_GPa_mean']:.2f} ± "
+                    f"{r['E_GPa_std']:.2f} | {_pct(r['E_rel_self_consistent'])} | {r['nu_mean']:.4f} ± "
+                    f"{r['nu_std']:.4f} |")
+    for key, label in GRAIN_ESTIMATES:
+        e = g["estimates"][key]
+        rows.append(f"| {label} | – | {e['E_GPa']:.2f} | {_pct(e['E_GPa'] / sc - 1.0)} | {e['nu']:.4f} |")
     return "\n".join(rows)
 
 
@@ -176,7 +215,7 @@ def table_fit(src: dict) -> str:
 
 
 TABLES = {"baseline": table_baseline, "properties": table_properties, "scenes": table_scenes,
-          "benchmarks": table_benchmarks, "fit": table_fit}
+          "grains": table_grains, "benchmarks": table_benchmarks, "fit": table_fit}
 
 
 def check_template(text: str, where: str) -> None:
