@@ -12,7 +12,7 @@ fit:
   compare: {max_evaluations: 600}
 dem:
   seed: 1
-  sample: {cells: 2, fmax_eV_A: 1.0e-4}
+  sample: {fmax_eV_A: 1.0e-4}   # 8-atom samples, as the default (config/config.yaml)
   scenes:
     tension_48: {kind: tension, cells: [2, 2, 2], size_nm: [20, 20, 20], increments: 3}
     plate: {kind: plate, cells: [16, 2, 2], size_nm: [160, 20, 20], ramp_elements: 6}

@@ -1,4 +1,4 @@
-# msdem default configuration: the paper-sized pipeline (Symmetry 2021, 13, 219).
+# msdem default configuration: the paper-sized pipeline (Symmetry 2021, 13, 219), fast settings.
 reference: config/reference/silicon.yaml   # targets and macroscale references, with sources
 potential: config/potentials/paper_table2.tersoff   # the paper's Table 2 set, reported beside ours
 targets:
@@ -12,7 +12,10 @@ fit:
 dem:
   seed: 1              # random lattice orientation of every element (each element is a grain)
   dt_safety: 0.5       # macro time step = 0.5 x CFL limit
-  sample: {cells: 2, fmax_eV_A: 1.0e-4}   # 64-atom samples relaxed by FIRE to 1e-4 eV/Å
+  # 8-atom samples (n = 1): at 0 K and homogeneous D a sample keeps the lattice periodicity, and n = 1
+  # gives n = 2's stresses to round-off at 1/8 of the cost; relaxed by FIRE to 1e-4 eV/Å or 1e-3 of the
+  # force the strain induces, from the predicted inner coordinates. Tight reference: config/reference_run.yaml
+  sample: {cells: 1, fmax_eV_A: 1.0e-4}
   coupling: {mode: full}
   scenes:
     tension_384:       {kind: tension, cells: [4, 4, 4], size_nm: [40, 40, 40]}

@@ -32,7 +32,9 @@ def constants():
 
 def _compare(constants, kind, v0, predict):
     params, a0, cubic = constants
-    dem = dem_settings({"dem": {"sample": {"cells": 1, "fmax_eV_A": 1e-4, "predict": predict}}})
+    # predict=False: the warm start before issue 16 (affine map only, absolute tolerance only)
+    sample = {"cells": 1, "fmax_eV_A": 1e-4, "predict": predict, **({} if predict else {"fmax_rel": None})}
+    dem = dem_settings({"dem": {"sample": sample}})
     law = build_sample_law(params, 6 * int(np.prod(CELLS)), dem, 1, cubic, a_A=a0)
     hill = hill_average(*cubic)["hill"]
     expected = wave_speeds(hill["B_GPa"], hill["G_GPa"], hill["E_GPa"], law.density_kg_m3)[kind]

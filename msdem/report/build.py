@@ -141,6 +141,8 @@ def build_report(targets_path, fit_path, properties_path, reference_path, scene_
         if s["kind"] == "tension":
             row.update({k: s[k] for k in ("E_GPa", "nu", "lateral_stress_max_GPa")})
             row["linear_mesh"] = s["linear_mesh"]
+            row["linear_mesh_E_rel"] = s["E_GPa"] / s["linear_mesh"]["E_GPa"] - 1.0  # the samples against C_e
+            row["linear_mesh_nu_abs"] = s["nu"] - s["linear_mesh"]["nu"]
         else:
             row.update({"measured_m_s": s["measured_m_s"], "theory_m_s": theory[THEORY][s["kind"]],
                         "reference_m_s": macro["sound_speed_m_s"][s["kind"]]["value"],

@@ -227,7 +227,7 @@ properties:
         default: {}
         description: the atomic sample of each element
         properties:
-          cells: {type: integer, minimum: 1, maximum: 3, default: 2, description: n for n x n x n cubic cells (8 n^3 atoms)}
+          cells: {type: integer, minimum: 1, maximum: 3, default: 1, description: "n for n x n x n cubic cells (8 n^3 atoms); n = 1 suffices while a sample keeps the lattice periodicity (0 K, homogeneous D: n = 2 gives the same stresses)"}
           fmax_eV_A: {type: number, exclusiveMinimum: 0, default: 1.0e-4, description: "FIRE relaxation stops at this largest force (eV/Å) at the latest; fmax_rel may ask for less"}
           predict: {type: boolean, default: true, description: "warm start moved by the first-order internal-strain (sublattice) response of the strain increment before FIRE (no dead band where the increment's force is below the tolerance)"}
           fmax_rel: {type: [number, "null"], exclusiveMinimum: 0, default: 1.0e-3, description: "relative tolerance: a sample's relaxation stops at min(fmax_eV_A, max(fmax_floor_eV_A, fmax_rel x the largest force its strain induces on the affinely mapped lattice)); null = fmax_eV_A alone"}
