@@ -35,7 +35,8 @@ def main():
     ap.add_argument("--n-cells", type=int, default=2)
     ap.add_argument("--v0", nargs="+", type=float, default=[1.0, 0.1])
     ap.add_argument("--settings", nargs="+", default=list(SETTINGS))
-    ap.add_argument("--ramp", type=float, default=None, help="ramp_elements (default: the scene's, 20 for rod, 12 else)")
+    ap.add_argument("--ramp", type=float, default=None,
+                    help="ramp_elements (default: the scene's, 20 for rod, 12 else)")
     ap.add_argument("--tension", action="store_true", help="also a tension scene on cells [4, 4, 4], 40 nm")
     ap.add_argument("--potential", default="config/potentials/paper_table2.tersoff")
     ap.add_argument("--properties", default=None, help="`msdem properties` JSON of the potential (default: computed)")
