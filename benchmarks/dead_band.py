@@ -65,9 +65,7 @@ def main():
     n_el = 6 * int(np.prod(args.cells))
     for name in args.settings:
         predict, fmax, rel = SETTINGS[name]
-        sample = {"cells": args.n_cells, "fmax_eV_A": fmax, "predict": predict}
-        if rel is not None:
-            sample["fmax_rel"] = rel
+        sample = {"cells": args.n_cells, "fmax_eV_A": fmax, "predict": predict, "fmax_rel": rel}
         dem = dem_settings({"dem": {"sample": sample}})
         for kind in args.kinds:
             for v0 in args.v0:
