@@ -51,11 +51,10 @@ def element_rotations(sc: dict, mesh, seed: int) -> np.ndarray:
 def linear_mesh_moduli(mesh, rotations, cubic_gpa) -> dict:
     """E_GPa and nu of the scene's own mesh and orientations with each element's rotated cubic C
     (static, msdem.dem.homogenize): what a quasi-static tension with these grains must give."""
+    from msdem.dem.coupling import cubic_stiffness_pa
     from msdem.dem.homogenize import rotate_stiffness, uniaxial_moduli
-    from msdem.polycrystal import cubic_tensor
-    from msdem.units import GPA_PA
 
-    res = uniaxial_moduli(mesh, rotate_stiffness(cubic_tensor(*cubic_gpa) * GPA_PA, rotations))
+    res = uniaxial_moduli(mesh, rotate_stiffness(cubic_stiffness_pa(*cubic_gpa), rotations))
     return {"E_GPa": res["E_GPa"], "nu": res["nu"]}
 
 
