@@ -48,7 +48,8 @@ def main():
 
     import numpy as np
 
-    from msdem.scenes.core import hill_average, run_tension, run_wave, wave_speeds
+    from msdem.polycrystal import cubic_polycrystal
+    from msdem.scenes.core import run_tension, run_wave, wave_speeds
     from msdem.scenes.linear_reference import compare, linear_tension, linear_wave
     from msdem.scenes.run import build_sample_law, dem_settings, scene_constants
     from msdem.tersoff.params import TersoffParams
@@ -70,7 +71,7 @@ def main():
         for kind in args.kinds:
             for v0 in args.v0:
                 law = build_sample_law(params, n_el, dem, args.seed, cubic, a_A=props["a0"])
-                b = hill_average(*cubic)["hill"]
+                b = cubic_polycrystal(*cubic)["hill"]
                 expected = wave_speeds(b["B_GPa"], b["G_GPa"], b["E_GPa"], law.density_kg_m3)[kind]
                 kw = dict(velocity_m_s=v0, expected_speed_m_s=expected,
                           ramp_elements=args.ramp or (20.0 if kind == "rod" else 12.0))

@@ -89,14 +89,15 @@ def main():
 
     from msdem.io_utils import atomic_write_json
     from msdem.properties import diamond_properties
-    from msdem.scenes.core import hill_average, wave_speeds
+    from msdem.polycrystal import cubic_polycrystal
+    from msdem.scenes.core import wave_speeds
     from msdem.tersoff.params import TersoffParams
     from msdem.units import MASS_SI_AMU, density_kg_m3
 
     params = TersoffParams.from_lammps(args.potential)
     props = diamond_properties(params)
     cubic = (props["C11"], props["C12"], props["C44"])
-    hill = hill_average(*cubic)["hill"]
+    hill = cubic_polycrystal(*cubic)["hill"]
     density = density_kg_m3(8 * MASS_SI_AMU, props["a0"] ** 3)
     theory = wave_speeds(hill["B_GPa"], hill["G_GPa"], hill["E_GPa"], density)
     rows = []

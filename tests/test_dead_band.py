@@ -14,7 +14,8 @@ nonlinearity, ∝ strain); without it (the old warm start) plate +2.5e-3 and she
 import numpy as np
 import pytest
 
-from msdem.scenes.core import hill_average, run_wave, wave_speeds
+from msdem.polycrystal import cubic_polycrystal
+from msdem.scenes.core import run_wave, wave_speeds
 from msdem.scenes.linear_reference import compare, linear_reference_law, linear_wave
 from msdem.scenes.run import build_sample_law, dem_settings
 
@@ -36,7 +37,7 @@ def _compare(constants, kind, v0, predict):
     sample = {"cells": 1, "fmax_eV_A": 1e-4, "predict": predict, **({} if predict else {"fmax_rel": None})}
     dem = dem_settings({"dem": {"sample": sample}})
     law = build_sample_law(params, 6 * int(np.prod(CELLS)), dem, 1, cubic, a_A=a0)
-    hill = hill_average(*cubic)["hill"]
+    hill = cubic_polycrystal(*cubic)["hill"]
     expected = wave_speeds(hill["B_GPa"], hill["G_GPa"], hill["E_GPa"], law.density_kg_m3)[kind]
     kw = dict(velocity_m_s=v0, expected_speed_m_s=expected, ramp_elements=12.0)
     res = run_wave(law, kind, CELLS, SIZE_NM, **kw)

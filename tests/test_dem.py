@@ -7,7 +7,7 @@ import pytest
 from msdem.dem.mesh import box_mesh
 from msdem.dem.model import DEM, LinearElasticLaw
 from msdem.errors import InputError
-from msdem.scenes.core import hill_average, run_tension, run_wave, wave_speeds
+from msdem.scenes.core import run_tension, run_wave, wave_speeds
 
 E, NU, RHO = 160e9, 0.22, 2329.0
 LAW = LinearElasticLaw.isotropic(E, NU, RHO)

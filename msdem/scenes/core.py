@@ -21,14 +21,9 @@ import numpy as np
 
 from msdem.dem.mesh import TetMesh, box_mesh
 from msdem.dem.model import DEM
-from msdem.polycrystal import cubic_polycrystal
 from msdem.units import GPA_PA, M_PER_NM, NS_PER_S
 
 log = logging.getLogger(__name__)
-
-
-
-hill_average = cubic_polycrystal  # every estimate (Voigt, Reuss, Hill, HS, self-consistent): msdem.polycrystal
 
 
 def wave_speeds(b_gpa, g_gpa, e_gpa, density) -> dict:
