@@ -179,7 +179,7 @@ properties:
         description: weight of each residual of the loss (eq. 13)
         properties:
           Ec: {type: number, minimum: 0, default: 1.0, description: weight of the cohesive energy}
-          grad: {type: number, minimum: 0, default: 1.0, description: weight of (dE/da at a*)², the zero-stress condition}
+          grad: {type: number, minimum: 0, default: 1.0, description: "weight of (dE/da at a*)², the zero-stress condition"}
           B: {type: number, minimum: 0, default: 1.0, description: weight of the bulk modulus}
           C_prime: {type: number, minimum: 0, default: 1.0, description: weight of C′}
           C11: {type: number, minimum: 0, default: 1.0, description: weight of C11}
@@ -240,7 +240,7 @@ properties:
         description: how often the samples are relaxed
         properties:
           mode: {enum: [full, adaptive, tangent], default: full, description: "full = relax every sample at every step; adaptive = only where the deformation moved by more than tol; tangent = linear response around the last relaxed state"}
-          tol: {type: number, exclusiveMinimum: 0, default: 1.0e-4, description: deformation change that triggers a new relaxation (adaptive, tangent)}
+          tol: {type: number, exclusiveMinimum: 0, default: 1.0e-4, description: "deformation change that triggers a new relaxation (adaptive, tangent)"}
       scenes:
         type: object
         default: {}
@@ -252,7 +252,7 @@ properties:
           properties:
             kind: {enum: [tension, plate, rod, shear], description: "tension (quasi-static, E and ν) or a wave: plate (longitudinal), rod, shear"}
             cells: {type: array, items: {type: integer, minimum: 1}, minItems: 3, maxItems: 3, description: "mesh cells along x, y, z (6 tetrahedra each)"}
-            size_nm: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 3, maxItems: 3, description: box size along x, y, z (nm)}
+            size_nm: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 3, maxItems: 3, description: "box size along x, y, z (nm)"}
             strain_max: {type: number, exclusiveMinimum: 0, default: 1.0e-3, description: "tension: largest applied engineering strain"}
             increments: {type: integer, minimum: 1, default: 2, description: "tension: strain increments from 0 to strain_max; the path goes up to +strain_max, then down to -strain_max in twice as many, and E, nu come from that symmetric sweep"}
             deform_steps: {type: integer, minimum: 1, default: 2, description: "tension: macro steps applying each increment"}
