@@ -13,8 +13,8 @@ rule properties_best:
 
 
 rule dem_scene:
-    """One coupled DEM scene: tetrahedral elements with 64-atom samples (runnable alone:
-    snakemake results/dem/<scene>/summary.json)."""
+    """One coupled DEM scene: tetrahedral elements with 8 n³-atom samples, n = dem.sample.cells
+    (runnable alone: snakemake results/dem/<scene>/summary.json)."""
     input:
         potential="results/stability/best.tersoff",
         properties="results/properties/best.json",
