@@ -25,7 +25,7 @@ fit: {starts: 200, seed: 0, keep: 10, workers: 2}
 dem:
   seed: 1
   dt_safety: 0.5
-  sample: {cells: 2, fmax_eV_A: 0.0001}
+  sample: {cells: 1, fmax_eV_A: 0.0001}   # 8-atom samples, as config/config.yaml
   coupling: {mode: full}
   scenes:
     tension_384:
