@@ -243,10 +243,10 @@ def _markdown(summary, targets, fit, props, paper_calc, macro, theory, figures) 
             continue
         lin = t["linear_mesh"]
         ln.append(f"| E (GPa), {name} ({t['elements']} el.) | {t['E_GPa']:.2f} | {lin['E_GPa']:.2f} | "
-                  f"{b['self_consistent']['E_GPa']:.2f} | {b['hs_lower']['E_GPa']:.2f} – {b['hs_upper']['E_GPa']:.2f} | "
+                  f"{b[THEORY]['E_GPa']:.2f} | {b['hs_lower']['E_GPa']:.2f} – {b['hs_upper']['E_GPa']:.2f} | "
                   f"{b['hill']['E_GPa']:.2f} | {b['voigt']['E_GPa']:.2f} – {b['reuss']['E_GPa']:.2f} | "
                   f"{macro['polycrystal_E_GPa']['value']:.0f} | {t['wall_s']:.1f} |")
-        ln.append(f"| ν, {name} | {t['nu']:.4f} | {lin['nu']:.4f} | {b['self_consistent']['nu']:.4f} | "
+        ln.append(f"| ν, {name} | {t['nu']:.4f} | {lin['nu']:.4f} | {b[THEORY]['nu']:.4f} | "
                   f"{b['hs_lower']['nu']:.4f} – {b['hs_upper']['nu']:.4f} | {b['hill']['nu']:.4f} | "
                   f"{b['voigt']['nu']:.4f} – {b['reuss']['nu']:.4f} | {macro['polycrystal_nu']['value']:.2f} | |")
     for name, w in summary["scenes"].items():
@@ -255,7 +255,7 @@ def _markdown(summary, targets, fit, props, paper_calc, macro, theory, figures) 
         k = w["kind"]
         ln.append(f"| {k} speed (m/s), {name} ({w['elements']} el.) | {w['measured_m_s']:.0f} | "
                   f"{w['linear_reference_m_s']:.0f} ({100 * w['linear_reference_rel']:+.3f} %) | "
-                  f"{theory['self_consistent'][k]:.0f} | {theory['hs_lower'][k]:.0f} – {theory['hs_upper'][k]:.0f} | "
+                  f"{theory[THEORY][k]:.0f} | {theory['hs_lower'][k]:.0f} – {theory['hs_upper'][k]:.0f} | "
                   f"{theory['hill'][k]:.0f} | {theory['voigt'][k]:.0f} – {theory['reuss'][k]:.0f} | "
                   f"{w['reference_m_s']:.0f} | {w['wall_s']:.1f} |")
     ln += ["", f"Density of the samples: {summary['density_kg_m3']:.1f} kg/m³ (reference "
@@ -265,11 +265,15 @@ def _markdown(summary, targets, fit, props, paper_calc, macro, theory, figures) 
            "law': for tension the static homogenization of the scene's own mesh and orientations with each element's "
            "rotated cubic C (msdem/dem/homogenize.py), for waves the same run (mesh, orientations, time step, drive) "
            "with that linear law in place of the samples: the answer this discretization must give; the "
-           "difference is what the atomic samples add (nonlinearity at the wave's strain, relaxation error). One constant-strain "
-           "tetrahedron per grain constrains the grains more than a real aggregate does, so that answer lies above "
-           "the Hashin–Shtrikman upper bound: the discretization's stiffening, not the potential's "
-           "(benchmarks/grain_convergence.py: it falls towards the self-consistent value as grains span more elements).",
-           ""]
+           "difference is what the atomic samples add (nonlinearity at the wave's strain, relaxation error).", ""]
+    lin = {n: t["linear_mesh"]["E_GPa"] for n, t in summary["scenes"].items() if t["kind"] == "tension"}
+    above = sorted(n for n, e in lin.items() if e > b["hs_upper"]["E_GPa"])
+    if above:
+        ln += [f"The same-mesh linear E of {', '.join(above)} lies above the Hashin–Shtrikman upper bound "
+               f"({b['hs_upper']['E_GPa']:.2f} GPa): a constant-strain tetrahedron per grain constrains the grains "
+               "more than a real aggregate does, the discretization's stiffening, not the potential's "
+               "(benchmarks/grain_convergence.py: it falls towards the self-consistent value as grains span more "
+               "elements).", ""]
     ln += ["## Figures", ""]
     for f in figures:
         ln += [f"![{f}]({f})", ""]
