@@ -513,3 +513,31 @@ def test_lazy_select_reports_the_paper_set_as_rejected_statically_and_refuses_a_
             f.unlink()
     with pytest.raises(InputError, match="candidate 'c1'"):
         select(tmp_path / "c.json", [runs], rel_tol=0.0, abs_tol=1e-10, lazy=True)
+
+
+def test_winner_properties_are_msdem_properties_of_the_winner(tmp_path):
+    """results/properties/best.json copied from the winner's phonon record (rule properties_best)
+    is what `msdem properties <winner> --output` writes; a record of other parameters is refused."""
+    from msdem.cli import main
+    from msdem.errors import InputError
+    from msdem.stability.phonons import PhononSettings, phonon_check
+    from msdem.stability.select import winner_properties
+
+    pot = "config/potentials/paper_table2.tersoff"
+    winner = tmp_path / "best.tersoff"
+    winner.write_text(open(pot).read())
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    rec = phonon_check(PAPER_TABLE2, PhononSettings(supercell=1, mesh=0), name="cand01", potential=pot)
+    (runs / "cand01.phonons.json").write_text(json.dumps(rec))
+    other = phonon_check(SHEAR_UNSTABLE, PhononSettings(supercell=1, mesh=0), name="cand00")
+    (runs / "cand00.phonons.json").write_text(json.dumps(other))
+    summary = tmp_path / "summary.json"
+    summary.write_text(json.dumps({"winner": "cand01", "output_potential": str(winner)}))
+    got = winner_properties(summary, [runs], tmp_path / "best.json")
+    assert main(["properties", str(winner), "--output", str(tmp_path / "direct.json")]) == 0
+    assert json.loads((tmp_path / "best.json").read_text()) == json.loads((tmp_path / "direct.json").read_text()) == got
+    summary.write_text(json.dumps({"winner": "cand00", "output_potential": str(winner)}))
+    with pytest.raises(InputError, match="not those of the winner's potential"):
+        winner_properties(summary, [runs], tmp_path / "wrong.json")
+    assert not (tmp_path / "wrong.json").exists()

@@ -57,9 +57,30 @@ def _run_starts(loss: LossFunction, starts, max_iter: int, polish_below: float) 
     return out
 
 
+_WORKER_LOSSES: dict = {}
+
+
+def worker_loss(spec: dict) -> LossFunction:
+    """The LossFunction of `spec` in a worker process, built once per process: the walks that follow
+    the starts in the same pool (msdem.fit.run) reuse its traced JAX functions."""
+    key = repr(sorted(spec.items()))
+    if key not in _WORKER_LOSSES:
+        _WORKER_LOSSES[key] = LossFunction(**spec)
+    return _WORKER_LOSSES[key]
+
+
+def fit_pool(workers: int):
+    """The fit's worker processes (spawned, one BLAS thread each), shared by the starts and the walks."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"  # inherited by the spawned workers before numpy loads
+    return ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
+
+
 def _worker(spec: dict, starts, max_iter: int, polish_below: float) -> list[dict]:
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
-    loss = LossFunction(**spec)
+    loss = worker_loss(spec)
     with _single_threaded_blas():
         return _run_starts(loss, starts, max_iter, polish_below)
 
@@ -74,18 +95,19 @@ def _single_threaded_blas():
 
 def multistart(spec: dict, n_starts: int, seed: int, keep: int = 10, distinct_tol: float = 0.05,
                max_iter: int = 200, polish_below: float = 1e-8, start_bounds=None, workers: int = 1,
-               loss: LossFunction | None = None, exact_below: float = 1e-16) -> dict:
+               loss: LossFunction | None = None, exact_below: float = 1e-16, beside=None, pool=None) -> dict:
     """L-BFGS-B from `n_starts` seeded random starts (split over `workers` processes); returns all
     results and the `keep` best distinct ones.
 
     spec: the keyword arguments of LossFunction (targets, base, free, weights, bounds). Two
     candidates are distinct when their optimizer variables differ by more than `distinct_tol` (in
     units of the bound widths) in some coordinate. Kept: exact fits first (by start index), then
-    the others by loss.
+    the others by loss. `beside`: a callable run in this process while the worker processes run the
+    starts (before them with one worker); `pool`: the workers' `fit_pool` (None: one of its own).
     """
     loss = loss or LossFunction(**spec)
     results, wall = run_start_block(spec, n_starts, seed, range(n_starts), max_iter, polish_below, start_bounds,
-                                    workers, loss)
+                                    workers, loss, beside=beside, pool=pool)
     kept = select_candidates(results, loss, keep, distinct_tol, exact_below)
     total_nfev = sum(r["nfev"] for r in results)
     log.info("%d starts on %d worker(s): best loss %.3e, %d loss+gradient evaluations, %.1f s", n_starts, workers,
@@ -94,23 +116,28 @@ def multistart(spec: dict, n_starts: int, seed: int, keep: int = 10, distinct_to
 
 
 def run_start_block(spec: dict, n_starts: int, seed: int, indices, max_iter: int = 200, polish_below: float = 1e-8,
-                    start_bounds=None, workers: int = 1, loss: LossFunction | None = None) -> tuple[list[dict], float]:
+                    start_bounds=None, workers: int = 1, loss: LossFunction | None = None,
+                    beside=None, pool=None) -> tuple[list[dict], float]:
     """L-BFGS-B from the starts numbered `indices` of the seeded list of `n_starts` (a cluster job
-    runs one block; the union of the blocks is the whole multistart, start for start)."""
+    runs one block; the union of the blocks is the whole multistart, start for start). `beside`: a
+    callable this process runs while the workers run (first, with one worker); the results do not
+    depend on it. `pool`: a `fit_pool` to run in (None: one of its own, when workers > 1)."""
     loss = loss or LossFunction(**spec)
     every = random_starts(loss, n_starts, seed, start_bounds)
     starts = [(int(k), every[k]) for k in indices]
     t0 = time.perf_counter()
     if workers > 1:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
+        import contextlib
 
         chunks = [starts[w::workers] for w in range(workers)]
-        os.environ["OPENBLAS_NUM_THREADS"] = "1"  # inherited by the spawned workers before numpy loads
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-            futures = [pool.submit(_worker, spec, c, max_iter, polish_below) for c in chunks]
+        with contextlib.nullcontext(pool) if pool is not None else fit_pool(workers) as running:
+            futures = [running.submit(_worker, spec, c, max_iter, polish_below) for c in chunks]
+            if beside is not None:
+                beside()
             results = [r for f in futures for r in f.result()]
     else:
+        if beside is not None:
+            beside()
         with _single_threaded_blas():
             results = _run_starts(loss, starts, max_iter, polish_below)
     results.sort(key=lambda r: r["start"])

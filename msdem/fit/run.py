@@ -108,22 +108,34 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_f
     spec = loss_spec(targets["values"], fit)
     t0 = time.perf_counter()
     loss = LossFunction(**spec)
-    # the paper's Table 2 set, evaluated with the same loss and weights
-    u_paper = loss.u_of_params(PAPER_TABLE2)
-    paper = loss.report(u_paper)
-    log.info("paper Table 2 set: loss %.3e, RMS relative error %.2f %%", paper["loss"], 100 * paper["rms_rel_error"])
-    if starts_from:
-        ms = load_start_blocks(starts_from, spec, fit)
-        ms["kept"] = select_candidates(ms["results"], loss, fit["keep"], fit["distinct_tol"], fit["exact_below"])
-    else:
-        ms = multistart(spec, fit["starts"], fit["seed"], keep=fit["keep"], distinct_tol=fit["distinct_tol"],
-                        max_iter=fit["max_iter"], workers=fit["workers"], loss=loss, exact_below=fit["exact_below"])
-    kept = ms["kept"]
-    if not kept:
-        raise RuntimeError("no start produced a finite loss")
-    walks = []
-    if fit["manifold"]["candidates"] > 0:
-        kept, walks = _second_stage(spec, fit, loss, kept)
+    paper = {}
+
+    def evaluate_paper():  # the paper's Table 2 set with the same loss and weights (while the workers run)
+        paper.update(loss.report(loss.u_of_params(PAPER_TABLE2)))
+        log.info("paper Table 2 set: loss %.3e, RMS relative error %.2f %%", paper["loss"],
+                 100 * paper["rms_rel_error"])
+
+    import contextlib
+
+    from msdem.fit.multistart import fit_pool
+
+    # one pool of workers for the starts and the walks (spawned once: the walks reuse the starts'
+    # imports and traced loss, msdem.fit.multistart.worker_loss)
+    with fit_pool(fit["workers"]) if fit["workers"] > 1 else contextlib.nullcontext() as pool:
+        if starts_from:
+            evaluate_paper()
+            ms = load_start_blocks(starts_from, spec, fit)
+            ms["kept"] = select_candidates(ms["results"], loss, fit["keep"], fit["distinct_tol"], fit["exact_below"])
+        else:
+            ms = multistart(spec, fit["starts"], fit["seed"], keep=fit["keep"], distinct_tol=fit["distinct_tol"],
+                            max_iter=fit["max_iter"], workers=fit["workers"], loss=loss,
+                            exact_below=fit["exact_below"], beside=evaluate_paper, pool=pool)
+        kept = ms["kept"]
+        if not kept:
+            raise RuntimeError("no start produced a finite loss")
+        walks = []
+        if fit["manifold"]["candidates"] > 0:
+            kept, walks = _second_stage(spec, fit, loss, kept, pool)
     reports = [loss.report(c["u"]) for c in kept]
     cand_params = [loss.params_of_u(c["u"]) for c in kept]
     exact = [i for i, c in enumerate(kept) if c["loss"] < fit["exact_below"]]
@@ -225,10 +237,10 @@ def _walk(spec: dict, reference: str, u0, max_iter: int) -> dict:
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
     from msdem.fit.heldout import HeldOut
     from msdem.fit.manifold import manifold_descent
-    from msdem.fit.multistart import _single_threaded_blas
+    from msdem.fit.multistart import _single_threaded_blas, worker_loss
     from msdem.stability.transferability import load_reference
 
-    loss = LossFunction(**spec)
+    loss = worker_loss(spec)
     ho = HeldOut(load_reference(reference), loss.a_star)
     with _single_threaded_blas():
         res = manifold_descent(loss, ho, np.asarray(u0, float), max_iter=max_iter)
@@ -237,12 +249,10 @@ def _walk(spec: dict, reference: str, u0, max_iter: int) -> dict:
     return res
 
 
-def _second_stage(spec: dict, fit: dict, loss: LossFunction, kept: list) -> tuple[list, list]:
+def _second_stage(spec: dict, fit: dict, loss: LossFunction, kept: list, pool=None) -> tuple[list, list]:
     """Walk the first `manifold.candidates` exact candidates along the exact-fit family (one
-    process each, `workers` at a time); the walked sets go first in `kept`, by held-out score."""
-    from concurrent.futures import ProcessPoolExecutor
-    import multiprocessing as mp
-
+    process each, `workers` at a time, in `pool`: the starts' `fit_pool`); the walked sets go first in
+    `kept`, by held-out score."""
     m = fit["manifold"]
     exact = [c for c in kept if c["loss"] < fit["exact_below"]][: m["candidates"]]
     if not exact:
@@ -250,9 +260,8 @@ def _second_stage(spec: dict, fit: dict, loss: LossFunction, kept: list) -> tupl
         return kept, []
     t0 = time.perf_counter()
     args = [(spec, m["reference"], np.asarray(c["u"]).tolist(), m["max_iter"]) for c in exact]
-    if fit["workers"] > 1 and len(exact) > 1:
-        with ProcessPoolExecutor(max_workers=min(fit["workers"], len(exact)), mp_context=mp.get_context("spawn")) as pool:
-            results = list(pool.map(_walk, *zip(*args)))
+    if pool is not None and len(exact) > 1:
+        results = list(pool.map(_walk, *zip(*args)))
     else:
         results = [_walk(*a) for a in args]
     walks, walked = [], []

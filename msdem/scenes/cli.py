@@ -39,6 +39,23 @@ def register(sub) -> None:
     r.add_argument("--potential", required=True, help=".tersoff file")
     r.add_argument("--output", required=True, help="JSON: orientation, strain, stress_xx_GPa (+ lateral_strain)")
     r.set_defaults(func=_reference_cmd)
+    c = sub.add_parser("dem-compile", help="compile (and cache on disk) numba's sample kernels with a tiny "
+                       "tension and plate wave, so that the scenes only load them")
+    c.add_argument("--config", required=True)
+    c.add_argument("--output", required=True, help="JSON: wall time, numba version and cache folder")
+    c.add_argument("--threads", type=int, default=None)
+    c.set_defaults(func=_compile_cmd)
+
+
+def _compile_cmd(args) -> int:
+    from msdem.config import load_config
+    from msdem.io_utils import atomic_write_json
+    from msdem.scenes.compile import compile_scene_kernels
+
+    res = compile_scene_kernels(load_config(args.config))
+    atomic_write_json(args.output, res)
+    print(f"dem-compile: {', '.join(res['compiled']) or 'nothing'} in {res['wall_s']:.1f} s -> {args.output}")
+    return 0
 
 
 def _reference_cmd(args) -> int:

@@ -179,7 +179,8 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
 
     outdir = Path(outdir)
     layout = (comm.size, comm.partition) if comm.size > 1 else ()  # a serial run's checkpoint is the same either way
-    key = fingerprint(sc, dem["sample"], dem["coupling"], dem["dt_safety"], seed, Path(potential).read_text(), *layout)
+    scheduled = {k: v for k, v in sc.items() if k != "priority"}  # the job's priority changes no result
+    key = fingerprint(scheduled, dem["sample"], dem["coupling"], dem["dt_safety"], seed, Path(potential).read_text(), *layout)
     ckpt = (Checkpointer(outdir / "checkpoint.pkl", checkpoint_every, key, resume, comm)
             if checkpoint_every or resume else None)
     common = {"dt_safety": dem["dt_safety"], "checkpoint": ckpt, "comm": comm}

@@ -134,7 +134,7 @@ properties:
     type: integer
     minimum: 1
     default: 2
-    description: threads per heavy job (passed on to numba)
+    description: "threads per heavy job (passed on to numba): the fit, the stress tests; a DEM scene takes dem.threads"
   fit_chunks:
     type: integer
     minimum: 1
@@ -239,6 +239,7 @@ properties:
       seed: {type: integer, minimum: 0, default: 1, description: seed of the random lattice orientations (each element is a grain)}
       dt_safety: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.5, description: macro time step as a fraction of the CFL limit}
       backend: {enum: [cpu, cuda], default: cpu, description: where the atomic samples are relaxed (cuda needs numba.cuda and a GPU)}
+      threads: {type: integer, minimum: 1, default: 1, description: "numba threads of one scene job (Snakemake runs --cores / threads scenes side by side; a cluster profile's set-threads overrides it). Measured on 2 cores: a 3840-element plate wave took 23.2 s at 1 thread and 20.2 s at 2 (half of a macro step is Python), so two 1-thread scenes side by side finish 1.7x sooner than 2-thread scenes one after another"}
       parallel:
         type: object
         additionalProperties: false
@@ -299,6 +300,7 @@ properties:
             seed: {type: [integer, "null"], minimum: 0, default: null, description: "orientation seed; null = dem.seed + the scene's index in dem.scenes"}
             grains: {enum: [random, voronoi, single], default: random, description: "random = every element its own randomly oriented grain (the paper); voronoi = seeded Voronoi grains of about elements_per_grain elements, one random orientation each; single = one crystal, `orientation` along x"}
             orientation: {type: array, items: {type: integer}, minItems: 3, maxItems: 3, default: [1, 0, 0], description: "grains: single: the crystal direction [h, k, l] along x (integers, not all zero); y along [-k, h, 0] ([1, 0, 0] when h = k = 0), z = x cross y (msdem/scenes/orientation.py)"}
+            priority: {type: integer, default: 0, description: "Snakemake priority of the scene's job: of the scenes ready at once the higher runs first (config.yaml gives the paper's six 1, so they finish before the finite-strain scenes); it changes no result"}
             elements_per_grain: {type: number, minimum: 1, default: 24, description: "grains: voronoi: mean number of elements per grain (the mesh's elements over the number of Voronoi sites)"}
   stability:
     type: object

@@ -124,6 +124,14 @@ def cmd_select(args) -> int:
     return 0
 
 
+def cmd_winner_properties(args) -> int:
+    from msdem.stability.select import winner_properties
+
+    out = winner_properties(args.summary, args.runs, args.output)
+    log.info("diamond properties of the winner (%s, from its phonon record) -> %s", out["potential"], args.output)
+    return 0
+
+
 def cmd_next(args) -> int:
     from msdem.stability.select import next_step
 
@@ -231,6 +239,13 @@ def register(sub) -> None:
                    help="records of a lazy screen: candidates without MD records were not run (refused while an MD "
                         "run that decides the winner is missing)")
     p.set_defaults(func=cmd_select)
+
+    p = sub.add_parser("stability-properties", help="the winner's diamond properties (the JSON of `msdem "
+                       "properties --output`) from its phonon record, which computed them for Born's criteria")
+    p.add_argument("--summary", required=True, help="the screen's summary.json (winner, output_potential)")
+    p.add_argument("--runs", required=True, nargs="+", help="run records: JSON files or folders of them")
+    p.add_argument("--output", required=True, help="properties JSON to write")
+    p.set_defaults(func=cmd_winner_properties)
 
     p = sub.add_parser("stability-next", help="one step of the lazy screen: which candidate's MD runs decide the "
                        "winner next (none: decided) -> a small JSON")

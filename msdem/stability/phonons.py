@@ -184,7 +184,7 @@ def phonon_check(params, settings: PhononSettings = PhononSettings(), name: str 
 
 def born_checks(params, measured: dict, checks: dict) -> None:
     """Born's criteria of a cubic crystal from the exact elastic constants (GPa)."""
-    from msdem.properties import diamond_properties
+    from msdem.properties import PROPERTY_KEYS, diamond_properties
 
     try:
         props = diamond_properties(params)
@@ -193,6 +193,9 @@ def born_checks(params, measured: dict, checks: dict) -> None:
         return
     el = {k: float(props[k]) for k in ("a0", "B", "C11", "C12", "C44_0", "C44")}
     measured["elastic_GPa"] = el
+    # all of `msdem properties` (PROPERTY_KEYS): the winner's results/properties/best.json is copied
+    # from here (msdem.stability.select.winner_properties), so they are not recomputed after the screen
+    measured["diamond_properties"] = {k: float(props[k]) for k in PROPERTY_KEYS}
     c11, c12, c44 = el["C11"], el["C12"], el["C44"]
     checks["born_C11_minus_C12"] = check(c11 - c12, 0.0, c11 - c12 > 0, "C11 - C12 > 0 (GPa; tetragonal shear)")
     checks["born_C11_plus_2C12"] = check(c11 + 2 * c12, 0.0, c11 + 2 * c12 > 0, "C11 + 2 C12 > 0 (GPa; bulk)")

@@ -132,6 +132,11 @@ def rank_threads(wildcards, threads, resources):
     return max(1, threads // tasks)
 
 
+def scene_priority(wildcards):
+    """A scene job's Snakemake priority: dem.scenes.<scene>.priority (the paper's six first in config.yaml)."""
+    return int(config["dem"]["scenes"][wildcards.scene]["priority"])
+
+
 def scene_dirs(wildcards, input):
     """The scenes' folders (results/dem/<scene>), for `msdem report --scenes`."""
     return " ".join(str(Path(s).parent) for s in input.scenes)

@@ -1,7 +1,11 @@
 rule properties_best:
-    """Diamond properties of the screen's winner: the constants the scenes and the report read."""
+    """Diamond properties of the screen's winner: the constants the scenes and the report read, as
+    `msdem properties` gives them, copied from the winner's phonon record (computed there for Born's
+    criteria; recomputing them here cost 12 s of JAX on the critical path)."""
     input:
-        "results/stability/best.tersoff",
+        summary="results/stability/summary.json",
+        potential="results/stability/best.tersoff",
+        runs=screen_records,
     output:
         "results/properties/best.json",
     log:
@@ -10,7 +14,7 @@ rule properties_best:
     conda:
         ENV
     shell:
-        "msdem properties {input} --output {output} > {log} 2>&1"
+        "msdem stability-properties --summary {input.summary} --runs {input.runs} --output {output} > {log} 2>&1"
 
 
 from msdem.scenes.run import crystal_scene_names
@@ -42,6 +46,26 @@ rule crystal_reference:
         "--potential {input.potential} --output {output} > {log} 2>&1"
 
 
+rule dem_compile:
+    """numba's sample kernels compiled once into the on-disk cache (a tiny tension and plate wave on
+    the paper's set): it needs no fit, so it runs on a core the screen leaves free, and no scene pays
+    the compilation on the critical path."""
+    input:
+        config=CONFIG_FILE,
+    output:
+        "results/dem/numba_cache.json",
+    log:
+        "results/logs/dem_compile.log",
+    benchmark:
+        "results/benchmarks/rules/dem_compile.tsv"
+    priority: 5  # before the report-only jobs (fit_extras, fit_pareto), after the screen's
+    conda:
+        ENV
+    threads: 1
+    shell:
+        "msdem dem-compile --config {input.config} --output {output} --threads {threads} > {log} 2>&1"
+
+
 rule dem_scene:
     """One coupled DEM scene: tetrahedral elements with 8 n³-atom samples, n = dem.sample.cells
     (runnable alone: snakemake results/dem/<scene>/summary.json)."""
@@ -49,6 +73,7 @@ rule dem_scene:
         potential="results/stability/best.tersoff",
         properties="results/properties/best.json",
         config=CONFIG_FILE,
+        kernels="results/dem/numba_cache.json",
         reference=lambda wildcards: (
             [f"results/dem/{wildcards.scene}/lammps_reference.json"]
             if wildcards.scene in CRYSTAL_SCENES
@@ -65,7 +90,8 @@ rule dem_scene:
         scene="|".join(SCENES) if SCENES else "none",
     conda:
         ENV
-    threads: config["threads"]
+    threads: config["dem"]["threads"]
+    priority: scene_priority
     params:
         launcher=mpi_launcher,
         rank_threads=rank_threads,

@@ -52,14 +52,20 @@ checkpoint fit:
 
 
 rule fit_extras:
-    """What only the report reads (off the critical path, beside the screen): the Fig. 2 optimizer
-    comparison and the held-out comparison of the walked candidates with the published sets.
+    """What only the report reads (off the critical path): the Fig. 2 optimizer comparison and the
+    held-out comparison of the walked candidates with the published sets.
+
+    `order` is for scheduling only: without it this job (and fit_pareto after it, 1 core each) took a
+    core whenever the screen left one free, so the screen's MD runs waited for it and the 2-thread
+    paper scenes waited for fit_pareto (measured on a fresh clone: one core idle for 270 s); with it
+    both start once the paper scenes can, and those go first (their priority).
     """
     input:
         targets="results/targets/targets.json",
         config=CONFIG_FILE,
         fit_json="results/fit/fit.json",
         candidate_list="results/fit/candidates/candidates.json",
+        order="results/properties/best.json",
     output:
         extras="results/fit/fit_extras.json",
         convergence=report(

@@ -1,0 +1,47 @@
+"""Compile numba's sample kernels once, before the first scene (`msdem dem-compile`, rule dem_compile).
+
+A scene process loads the kernels of msdem/sample/engine.py from numba's on-disk cache (`cache=True`,
+in the package's __pycache__); in a fresh clone that cache is empty, and the first scene spent about
+65 s compiling while the second core waited (2-thread scenes) or both scenes compiled the same
+kernels side by side (1-thread scenes). This stage runs one tiny tension and one tiny plate wave with
+the config's sample settings (the same code path, so the same argument types and specializations as a
+scene) on the paper's Table 2 set, early, on a core the stability screen leaves free, and records how
+long that took: a second run in the same tree only loads the cache (a few seconds).
+"""
+
+from __future__ import annotations
+
+import time
+
+#: cubic constants (GPa) of the tiny compile runs: the paper's Table 2 set as LAMMPS gives them (its
+#: Table 1 'calculated' column); they only size the time step and the wave's window, no result uses them
+COMPILE_CUBIC_GPA = (165.6, 63.4, 78.1)
+COMPILE_A0_A = 5.432
+
+
+def compile_scene_kernels(config: dict) -> dict:
+    """Run a 6-element tension and a 384-element plate wave through the scene code; returns the wall
+    times and numba's cache settings (for results/dem/numba_cache.json)."""
+    import numba
+
+    from msdem.polycrystal import cubic_polycrystal
+    from msdem.scenes.core import run_tension, run_wave, wave_speeds
+    from msdem.scenes.run import build_sample_law, dem_settings
+    from msdem.tersoff.params import PAPER_TABLE2
+
+    dem = dem_settings(config)
+    if dem["backend"] != "cpu":
+        return {"backend": dem["backend"], "compiled": [], "wall_s": 0.0,
+                "note": "the CUDA back end compiles its own kernels in each scene (not cached on disk)"}
+    t0 = time.perf_counter()
+    law = build_sample_law(PAPER_TABLE2, 6, dem, 0, COMPILE_CUBIC_GPA, a_A=COMPILE_A0_A)
+    run_tension(law, (1, 1, 1), (5.0, 5.0, 5.0), strain_max=1e-3, increments=1, max_stabilize_steps=3)
+    t_tension = time.perf_counter() - t0
+    law = build_sample_law(PAPER_TABLE2, 6 * 16 * 2 * 2, dem, 0, COMPILE_CUBIC_GPA, a_A=COMPILE_A0_A)
+    sc = cubic_polycrystal(*COMPILE_CUBIC_GPA)["self_consistent"]  # as run_scene sizes a plate wave's window
+    speed = wave_speeds(sc["B_GPa"], sc["G_GPa"], sc["E_GPa"], law.density_kg_m3)["plate"]
+    run_wave(law, "plate", (16, 2, 2), (80.0, 10.0, 10.0), velocity_m_s=1.0, ramp_elements=2.0,
+             expected_speed_m_s=speed)
+    return {"backend": "cpu", "compiled": ["tension", "plate"], "wall_s": time.perf_counter() - t0,
+            "tension_s": t_tension, "numba": numba.__version__,
+            "cache_dir": numba.config.CACHE_DIR or "the package's __pycache__ folders"}
