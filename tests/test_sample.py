@@ -77,3 +77,30 @@ def test_inactive_samples_are_left_alone_and_bad_deformation_rejected(rng):
     bad = np.array([np.eye(3), np.diag([1.0, 1.0, -1.0])])
     with pytest.raises(ValueError, match="sample 1: deformation gradient has det = -1 <= 0"):
         batch.relax(bad)
+
+
+def test_one_thread_kernel_gives_the_parallel_kernels_numbers():
+    """A 1-thread run calls relax_batch_serial (compiled in about half the time): the same stresses,
+    energies and FIRE step counts as the parallel relax_batch, bit for bit, over two warm-started calls."""
+    import numba
+
+    from msdem.tersoff import PAPER_TABLE2
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("one numba thread only: the parallel kernel is not called")
+    rng = np.random.default_rng(5)
+    rots = np.array([random_rotation(rng) for _ in range(6)])
+    strains = [np.eye(3) + 2e-3 * rng.standard_normal((6, 3, 3)) for _ in range(2)]
+    before = numba.get_num_threads()
+    out = {}
+    try:
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            batch = SampleBatch(PAPER_TABLE2, rots, n_cells=1, fmax_eV_A=1e-6, perturb_A=0.01, seed=3)
+            out[threads] = [batch.relax(d) for d in strains]
+    finally:
+        numba.set_num_threads(before)
+    for a, b in zip(out[1], out[2]):
+        for key in ("stress_GPa", "energy_eV_per_atom", "steps", "max_force_eV_per_A"):
+            assert np.array_equal(a[key], b[key]), key
+    assert out[1][0]["steps"].max() > 0  # FIRE ran (perturbed warm starts)

@@ -234,6 +234,19 @@ def relax_batch(active, frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell,
                        out_fmax, out_steps, out_builds, out_zone, out_dev)
 
 
+@nb.njit(cache=True)
+def relax_batch_serial(active, frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell, tmax, p, skin, gamma, dstrain,
+                       tol, max_steps, dt0, dt_max, acc, perturb_of, dfrac, partner, n_cells, out_stress, out_energy,
+                       out_fmax, out_steps, out_builds, out_zone, out_dev):
+    """`relax_batch` on one thread (a plain loop): what a 1-thread run calls, because numba compiles it in
+    45 s against 83 s for the parallel loop (measured, cold cache); each sample's arithmetic is the same."""
+    for s in range(frac.shape[0]):
+        if active[s]:
+            _relax_one(s, frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell, tmax, p, skin, gamma, dstrain, tol,
+                       max_steps, dt0, dt_max, acc, perturb_of, dfrac, partner, n_cells, out_stress, out_energy,
+                       out_fmax, out_steps, out_builds, out_zone, out_dev)
+
+
 class SampleBatch(SampleBackend):
     """The CPU back end (numba, parallel over samples); the interface is `SampleBackend`'s."""
 
@@ -269,11 +282,12 @@ class SampleBatch(SampleBackend):
         dev = np.zeros(s)
         acc = FORCE_PER_MASS_TO_A_PER_PS2 / MASS_SI_AMU
         todo = active.copy()
+        kernel = relax_batch if nb.get_num_threads() > 1 else relax_batch_serial
         while True:
-            relax_batch(todo, self._frac, cells, self._count, self._nbr_j, self._nbr_shift, self._ref_pos,
-                        self._ref_cell, self._tmax, self._p, self.skin_A, self.internal_strain, dstrain, tol,
-                        self.max_steps, self.dt_ps, self.dt_max_ps, acc, perturb_of, dfrac, self.partner,
-                        self.n_cells, stress, energy, fmax, steps, builds, zone, dev)
+            kernel(todo, self._frac, cells, self._count, self._nbr_j, self._nbr_shift, self._ref_pos,
+                   self._ref_cell, self._tmax, self._p, self.skin_A, self.internal_strain, dstrain, tol,
+                   self.max_steps, self.dt_ps, self.dt_max_ps, acc, perturb_of, dfrac, self.partner,
+                   self.n_cells, stress, energy, fmax, steps, builds, zone, dev)
             todo = steps < 0
             if not todo.any():
                 break

@@ -48,10 +48,14 @@ rule crystal_reference:
 
 rule dem_compile:
     """numba's sample kernels compiled once into the on-disk cache (a tiny tension and plate wave on
-    the paper's set): it needs no fit, so it runs on a core the screen leaves free, and no scene pays
-    the compilation on the critical path."""
+    the paper's set), on a core the screen leaves free, so that no scene pays the compilation.
+
+    It needs no fit; `order` is for scheduling only: ready at once, it took the core the targets left
+    and the fit (2 cores) waited for it (measured: 65 s).
+    """
     input:
         config=CONFIG_FILE,
+        order="results/fit/fit.json",
     output:
         "results/dem/numba_cache.json",
     log:
