@@ -3,7 +3,9 @@
 Each command runs in a fresh process with its own empty numba cache folder (NUMBA_CACHE_DIR), as in
 a fresh clone. The scenes after dem-compile must add no compiled specialization to the cache: a
 kernel dem-compile missed, or called with other argument types than a scene, would be compiled and
-written there by the scene (then on the pipeline's critical path)."""
+written there by the scene (then on the pipeline's critical path). Both at one thread, as the
+pipeline's default dem.threads (rule dem_compile takes the scenes' thread count: one thread runs the
+serial relax loop, more the prange loop, each compiled on first use)."""
 
 from __future__ import annotations
 
@@ -58,6 +60,6 @@ def test_scenes_after_dem_compile_compile_nothing(tmp_path):
     assert any("relax_batch" in name for name in before), sorted(before)
     for scene in ("tension_6", "plate_384"):
         _msdem(["dem-scene", "--config", str(config), "--scene", scene, "--potential", POT, "--properties",
-                str(props), "--outdir", str(tmp_path / scene), "--threads", "2"], env)
+                str(props), "--outdir", str(tmp_path / scene), "--threads", "1"], env)
         assert json.loads((tmp_path / scene / "summary.json").read_text())["scene"] == scene
     assert _compiled(cache) == before

@@ -204,7 +204,7 @@ def structural_degeneracies(params: TersoffParams, names=FREE_DEFAULT, n_configs
             p = p.at[j].set(from_u(k, u[i]))
         return jnp.stack([tersoff_energy(p, *c) for c in configs])
 
-    jac = np.asarray(jax.jacfwd(energies)(u0))
+    jac = np.asarray(jax.jit(jax.jacfwd(energies))(u0))  # compiled (op by op: 10 s; cached across runs)
     jac = jac / np.linalg.norm(jac, axis=0, keepdims=True).clip(1e-300)  # column scaling
     _, s, vt = np.linalg.svd(jac, full_matrices=False)
     flat = []

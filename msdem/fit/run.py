@@ -134,8 +134,15 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_f
         if not kept:
             raise RuntimeError("no start produced a finite loss")
         walks = []
+        degeneracies = []
+
+        def find_degeneracies():  # of the functional form (any point shows them): beside the walks
+            degeneracies.extend(structural_degeneracies(loss.params_of_u(kept[0]["u"]), names=tuple(FREE_DEFAULT)))
+
         if fit["manifold"]["candidates"] > 0:
-            kept, walks = _second_stage(spec, fit, loss, kept, pool)
+            kept, walks = _second_stage(spec, fit, loss, kept, pool, beside=find_degeneracies)
+        else:
+            find_degeneracies()
     reports = [loss.report(c["u"]) for c in kept]
     cand_params = [loss.params_of_u(c["u"]) for c in kept]
     exact = [i for i, c in enumerate(kept) if c["loss"] < fit["exact_below"]]
@@ -148,7 +155,6 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_f
     if len(exact) > 1:
         vals = [cand_params[i] for i in exact]
         spread = {k: [min(getattr(p, k) for p in vals), max(getattr(p, k) for p in vals)] for k in loss.variables}
-    degeneracies = structural_degeneracies(best, names=tuple(FREE_DEFAULT))
     rank = local_rank(loss, kept[ib]["u"])
     outdir.mkdir(parents=True, exist_ok=True)
     cdir = outdir / "candidates"
@@ -176,6 +182,8 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_f
         "free": list(fit["free"]), "optimized_variables": list(loss.variables),
         "degeneracies": {
             "structural": degeneracies,
+            "structural_at": "the first candidate of the multistart (flat directions of the functional form "
+                             "show at any point; computed while the walks run)",
             "handled": "E depends on beta and gamma only through beta*gamma: gamma held at "
                        f"{spec['base'].gamma}, the fitted beta stands for beta*gamma" if loss.degenerate_dropped else "none",
             "local_rank_at_best": rank,
@@ -249,20 +257,28 @@ def _walk(spec: dict, reference: str, u0, max_iter: int) -> dict:
     return res
 
 
-def _second_stage(spec: dict, fit: dict, loss: LossFunction, kept: list, pool=None) -> tuple[list, list]:
+def _second_stage(spec: dict, fit: dict, loss: LossFunction, kept: list, pool=None,
+                  beside=None) -> tuple[list, list]:
     """Walk the first `manifold.candidates` exact candidates along the exact-fit family (one
     process each, `workers` at a time, in `pool`: the starts' `fit_pool`); the walked sets go first in
-    `kept`, by held-out score."""
+    `kept`, by held-out score. `beside`: a callable this process runs while the walks run."""
     m = fit["manifold"]
     exact = [c for c in kept if c["loss"] < fit["exact_below"]][: m["candidates"]]
     if not exact:
         log.warning("second stage: no exact candidate to walk from")
+        if beside is not None:
+            beside()
         return kept, []
     t0 = time.perf_counter()
     args = [(spec, m["reference"], np.asarray(c["u"]).tolist(), m["max_iter"]) for c in exact]
     if pool is not None and len(exact) > 1:
-        results = list(pool.map(_walk, *zip(*args)))
+        futures = [pool.submit(_walk, *a) for a in args]
+        if beside is not None:
+            beside()
+        results = [f.result() for f in futures]
     else:
+        if beside is not None:
+            beside()
         results = [_walk(*a) for a in args]
     walks, walked = [], []
     for c, r in zip(exact, results):

@@ -39,6 +39,7 @@ SOURCES: dict[str, str] = {
     "default_vs_reference": "docs/data/default_vs_reference.json",
     "slurm_local": "docs/data/slurm_local.json",  # written by tests/cluster/slurm_local.sh
     "scaling_halo": "docs/data/scaling_halo.json",  # benchmarks/scaling.py --halo-only
+    "pipeline_time": "docs/data/pipeline_time.json",  # benchmarks/pipeline_time.py
 }
 #: the rendered docs (docs/templates/<name>.md.in -> docs/<name>.md)
 DOCS: tuple[str, ...] = ("results", "performance")
@@ -349,11 +350,26 @@ def table_halo_scaling(src: dict) -> str:
     return "\n".join(rows)
 
 
+def table_pipeline_time(src: dict) -> str:
+    """benchmarks/pipeline_time.py: `snakemake --cores N all` on fresh clones of each commit, one after
+    the other in one run, with the milestones from Snakemake's log (seconds from the first job)."""
+    r = src["pipeline_time"]
+    rows = ["| commit | `all` wall (s) | fit done (s) | best.tersoff (s) | the paper's six scenes done (s) "
+            "| last job (s) | JAX cache entries before |", "|---|---|---|---|---|---|---|"]
+    for run in r["result"]["runs"]:
+        m = run["milestones_s"]
+        cell = lambda v: "–" if v is None else f"{v:.0f}"  # noqa: E731
+        rows.append(f"| `{run['commit'][:7]}` {run['subject'][:48]}… | {run['wall_s']:.0f} | {cell(m['fit'])} "
+                    f"| {cell(m['best_tersoff'])} | {cell(m['paper_scenes'])} | {cell(m['all'])} "
+                    f"| {run['jax_cache_entries_before']} |")
+    return "\n".join(rows)
+
+
 TABLES = {"baseline": table_baseline, "default_vs_reference": table_default_vs_reference,
           "properties": table_properties, "scenes": table_scenes,
           "grains": table_grains, "benchmarks": table_benchmarks, "fit": table_fit,
           "time_vs_error": table_time_vs_error, "slurm_run": table_slurm_run,
-          "halo_scaling": table_halo_scaling}
+          "halo_scaling": table_halo_scaling, "pipeline_time": table_pipeline_time}
 
 
 def check_template(text: str, where: str) -> None:

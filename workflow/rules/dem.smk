@@ -65,7 +65,7 @@ rule dem_compile:
     priority: 5  # before the report-only jobs (fit_extras, fit_pareto), after the screen's
     conda:
         ENV
-    threads: 1
+    threads: config["dem"]["threads"]  # the scenes' count: one thread calls relax_batch_serial, more the prange loop
     shell:
         "msdem dem-compile --config {input.config} --output {output} --threads {threads} > {log} 2>&1"
 
