@@ -20,13 +20,14 @@ dem:
   # force the strain induces, from the predicted inner coordinates. Tight reference: config/reference_run.yaml
   sample: {cells: 1, fmax_eV_A: 1.0e-4}
   coupling: {mode: full}
-  scenes:   # the paper's six (priority 1: they run before the finite-strain scenes of issues 17, 18)
+  scenes:   # the paper's six first (priority >= 1; the longest first: tension_3072, then shear and rod, so
+            # the 1-thread scenes pack well on two cores), then the finite-strain scenes of issues 17 and 18
     tension_384:       {kind: tension, cells: [4, 4, 4], size_nm: [40, 40, 40], priority: 1}
     tension_384_large: {kind: tension, cells: [4, 4, 4], size_nm: [80, 80, 80], priority: 1}
-    tension_3072:      {kind: tension, cells: [8, 8, 8], size_nm: [80, 80, 80], priority: 2}   # the longest first
+    tension_3072:      {kind: tension, cells: [8, 8, 8], size_nm: [80, 80, 80], priority: 3}   # the longest first
     plate: {kind: plate, cells: [40, 4, 4], size_nm: [400, 40, 40], ramp_elements: 12, priority: 1}
-    rod:   {kind: rod,   cells: [40, 4, 4], size_nm: [400, 40, 40], ramp_elements: 20, priority: 1}
-    shear: {kind: shear, cells: [40, 4, 4], size_nm: [400, 40, 40], ramp_elements: 12, priority: 1}
+    rod:   {kind: rod,   cells: [40, 4, 4], size_nm: [400, 40, 40], ramp_elements: 20, priority: 2}
+    shear: {kind: shear, cells: [40, 4, 4], size_nm: [400, 40, 40], ramp_elements: 12, priority: 2}
     # single crystal, x along [100] (issue 17): finite-strain uniaxial stress to +8 % against LAMMPS, and a
     # 300 m/s plate shock against Rankine-Hugoniot (a single crystal's plane wave is 1-D: a thin mesh suffices)
     crystal_tension_100: {kind: tension, cells: [2, 2, 2], size_nm: [20, 20, 20], grains: single, orientation: [1, 0, 0], path: monotonic, strain_max: 0.08, increments: 8}

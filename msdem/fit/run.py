@@ -114,6 +114,14 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_f
         paper.update(loss.report(loss.u_of_params(PAPER_TABLE2)))
         log.info("paper Table 2 set: loss %.3e, RMS relative error %.2f %%", paper["loss"],
                  100 * paper["rms_rel_error"])
+        if fit["manifold"]["candidates"] > 0:
+            # one held-out evaluation (of the paper's set) compiles the numba relaxations into the tree's
+            # cache here, once, instead of in both walk workers at once (a fresh clone: 20 s more per walk,
+            # measured) and in the screen's phonon and transferability jobs after the fit
+            from msdem.fit.heldout import HeldOut
+            from msdem.stability.transferability import load_reference
+
+            HeldOut(load_reference(fit["manifold"]["reference"]), loss.a_star).evaluate(PAPER_TABLE2)
 
     import contextlib
 

@@ -34,6 +34,7 @@ set-threads:
   fit_starts: 1
   fit: 2
   dem_scene: 8             # numba threads per MPI rank
+  dem_compile: 8           # as dem_scene: it compiles the relax loop the scenes call (prange at > 1 thread)
 
 set-resources:
   targets:                 # tabulated: seconds; PySCF (config/dft.yaml): about 45 min on 2 cores

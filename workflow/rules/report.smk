@@ -10,7 +10,7 @@ rule numerics_stress_tests:
         "results/benchmarks/rules/numerics_stress_tests.tsv"
     conda:
         ENV
-    threads: config["threads"]
+    threads: config["dem"]["threads"]  # DEM runs, as a scene: at 2 it waited for fit_pareto's core (4 min idle)
     shell:
         "NUMBA_NUM_THREADS={threads} python3 benchmarks/stability_tests.py --potential {input.potential} "
         "--out results/benchmarks > {log} 2>&1"
