@@ -152,6 +152,13 @@ def diamond_properties(params: TersoffParams, a_A: float | None = None) -> dict:
     return out
 
 
+def properties_record(props: dict, potential, a_eval_A: float | None = None) -> dict:
+    """The JSON of `msdem properties --output` (and of results/properties/best.json): PROPERTY_KEYS
+    of `props`, the lattice constant they were evaluated at (a0 unless given) and the potential file."""
+    return {**{k: float(props[k]) for k in PROPERTY_KEYS}, "a_eval": float(a_eval_A or props["a0"]),
+            "potential": str(potential)}
+
+
 def finite_difference_properties(energy_per_atom, a_A: float, step: float = 1e-3) -> dict:
     """The paper's eq. 16: central differences of `energy_per_atom(F, relax)` (eV/atom) of the
     cubic diamond cell of lattice constant a, deformed by F; `relax` asks for internal relaxation.

@@ -24,13 +24,12 @@ def _cmd(args) -> int:
     params = TersoffParams.from_lammps(args.potential, args.element)  # bad files fail before JAX loads
     if args.a is not None and not (args.a > 0):
         raise InputError(f"--a {args.a}: the lattice constant must be a positive number of Å")
-    from msdem.properties import PROPERTY_KEYS, diamond_properties
+    from msdem.properties import PROPERTY_KEYS, diamond_properties, properties_record
 
     props = diamond_properties(params, args.a)
     out = {k: props[k] for k in PROPERTY_KEYS}
     if args.output:
-        atomic_write_json(args.output, {**out, "a_eval": args.a if args.a else props["a0"],
-                                        "potential": str(args.potential)})
+        atomic_write_json(args.output, properties_record(props, args.potential, args.a))
     if args.json:
         print(json.dumps(out))
     else:

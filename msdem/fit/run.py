@@ -101,7 +101,9 @@ def load_start_blocks(paths, spec: dict, fit: dict) -> dict:
 def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_from=None) -> dict:
     """The fit: the multistart here, or (starts_from: block files of `msdem fit-starts`) merged
     from cluster jobs; the candidates are chosen the same way from the same per-start results."""
-    from msdem.fit.multistart import multistart, select_candidates
+    import contextlib
+
+    from msdem.fit.multistart import fit_pool, multistart, select_candidates
 
     outdir = Path(outdir)
     fit = fit_settings(config)
@@ -122,10 +124,6 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_f
             from msdem.stability.transferability import load_reference
 
             HeldOut(load_reference(fit["manifold"]["reference"]), loss.a_star).evaluate(PAPER_TABLE2)
-
-    import contextlib
-
-    from msdem.fit.multistart import fit_pool
 
     # one pool of workers for the starts and the walks (spawned once: the walks reuse the starts'
     # imports and traced loss, msdem.fit.multistart.worker_loss)
@@ -272,22 +270,15 @@ def _second_stage(spec: dict, fit: dict, loss: LossFunction, kept: list, pool=No
     `kept`, by held-out score. `beside`: a callable this process runs while the walks run."""
     m = fit["manifold"]
     exact = [c for c in kept if c["loss"] < fit["exact_below"]][: m["candidates"]]
-    if not exact:
-        log.warning("second stage: no exact candidate to walk from")
-        if beside is not None:
-            beside()
-        return kept, []
     t0 = time.perf_counter()
     args = [(spec, m["reference"], np.asarray(c["u"]).tolist(), m["max_iter"]) for c in exact]
-    if pool is not None and len(exact) > 1:
-        futures = [pool.submit(_walk, *a) for a in args]
-        if beside is not None:
-            beside()
-        results = [f.result() for f in futures]
-    else:
-        if beside is not None:
-            beside()
-        results = [_walk(*a) for a in args]
+    futures = [pool.submit(_walk, *a) for a in args] if pool is not None and len(exact) > 1 else None
+    if beside is not None:
+        beside()
+    if not exact:
+        log.warning("second stage: no exact candidate to walk from")
+        return kept, []
+    results = [f.result() for f in futures] if futures is not None else [_walk(*a) for a in args]
     walks, walked = [], []
     for c, r in zip(exact, results):
         h0 = r["path"][0]["score"]

@@ -429,7 +429,7 @@ def winner_properties(summary_json, run_paths, output) -> dict:
     parameters are not the winner potential's."""
     from msdem.config import load_json
     from msdem.io_utils import atomic_write_json
-    from msdem.properties import PROPERTY_KEYS
+    from msdem.properties import PROPERTY_KEYS, properties_record
     from msdem.stability import params_dict
     from msdem.tersoff.params import TersoffParams
 
@@ -448,6 +448,6 @@ def winner_properties(summary_json, run_paths, output) -> dict:
         raise InputError(f"{path}: no diamond_properties (a record of an older stability-phonons: rerun it)")
     if rec.get("params") != params_dict(TersoffParams.from_lammps(potential)):
         raise InputError(f"{path}: its parameters are not those of the winner's potential {potential}")
-    out = {**{k: float(props[k]) for k in PROPERTY_KEYS}, "a_eval": float(props["a0"]), "potential": str(potential)}
+    out = properties_record(props, potential)
     atomic_write_json(output, out)
     return out
