@@ -1,0 +1,72 @@
+"""LAMMPS NVT of one periodic sample: the independent reference of the thermal samples' eq. 9 stress.
+
+The same cell, atoms, potential, temperature and time step as msdem/sample/thermal.py, run by LAMMPS
+(`fix nve` + `fix langevin T T damp seed zero yes`, or `fix nve` + `fix temp/csvr T T damp seed`,
+Bussi's thermostat, as a second, differently thermostatted reference), its instantaneous pressure tensor
+(`compute pressure thermo_temp`: virial and kinetic parts) recorded every `record_every` steps and
+block-averaged by the same `block_average`; stress = −P in our frame, tension positive.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from msdem.lammps_runner import new_lammps, setup_tersoff
+from msdem.sample.thermal import BlockAverage, block_average, voigt_to_tensor
+from msdem.tersoff.params import TersoffParams
+from msdem.units import BAR_TO_GPA
+
+THERMOSTATS = ("langevin", "csvr")
+
+
+def lammps_nvt_record(params: TersoffParams, positions_A, cell_A, *, temperature_K: float, dt_fs: float,
+                      damping_fs: float, equilibration_steps: int, production_steps: int, record_every: int,
+                      seed: int, thermostat: str) -> np.ndarray:
+    """The production record (M, 8) of a LAMMPS NVT run: stress Voigt (xx yy zz yz xz xy) GPa in our frame,
+    kinetic temperature K (3N − 3 degrees of freedom), potential energy eV. Velocities from LAMMPS's own
+    `velocity create` (Gaussian, zero total momentum)."""
+    if thermostat not in THERMOSTATS:
+        raise ValueError(f"thermostat {thermostat!r}: expected one of {THERMOSTATS}")
+    lmp = new_lammps()
+    try:
+        with tempfile.TemporaryDirectory(prefix="msdem_nvt_") as tmp:
+            q = setup_tersoff(lmp, params, positions_A, cell_A)
+            out = Path(tmp) / "record.txt"
+            t = float(temperature_K)
+            damp = float(damping_fs) * 1e-3
+            fix = (f"fix lang all langevin {t!r} {t!r} {damp!r} {int(seed)} zero yes" if thermostat == "langevin"
+                   else f"fix csvr all temp/csvr {t!r} {t!r} {damp!r} {int(seed)}")
+            lmp.commands_string(f"""
+                timestep {float(dt_fs) * 1e-3!r}
+                velocity all create {t!r} {int(seed) + 1} mom yes rot no dist gaussian
+                fix integ all nve
+                {fix}
+                run {int(equilibration_steps)}
+                compute pt all pressure thermo_temp
+                fix rec all ave/time 1 1 {int(record_every)} c_pt[1] c_pt[2] c_pt[3] c_pt[4] c_pt[5] c_pt[6] c_thermo_temp c_thermo_pe file {out}
+                run {int(production_steps)}
+                unfix rec
+                """)
+            data = np.loadtxt(out, comments="#", ndmin=2)
+    finally:
+        lmp.close()
+    pv = data[:, 1:7]  # xx yy zz xy xz yz, bar, LAMMPS frame
+    p_lmp = np.empty((len(pv), 3, 3))
+    for c, (a, b) in enumerate(((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))):
+        p_lmp[:, a, b] = p_lmp[:, b, a] = pv[:, c]
+    stress = -np.einsum("ia,tab,jb->tij", q, p_lmp, q) * BAR_TO_GPA
+    rec = np.empty((len(pv), 8))
+    for c, (a, b) in enumerate(((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))):
+        rec[:, c] = stress[:, a, b]
+    rec[:, 6:8] = data[:, 7:9]
+    return rec
+
+
+def lammps_nvt_stress(params: TersoffParams, positions_A, cell_A, *, max_blocks: int, **run) -> tuple:
+    """(stress (3, 3) GPa, its error (3, 3), BlockAverage of the stress, record) of `lammps_nvt_record(**run)`."""
+    rec = lammps_nvt_record(params, positions_A, cell_A, **run)
+    avg: BlockAverage = block_average(rec[:, :6], max_blocks=max_blocks)
+    return voigt_to_tensor(avg.mean), voigt_to_tensor(avg.error), avg, rec
