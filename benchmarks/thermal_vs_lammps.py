@@ -25,6 +25,7 @@ def main():
     ap.add_argument("--a", type=float, default=5.431, help="lattice parameter, Å")
     ap.add_argument("--potential", default="paper_table2", help="paper_table2 or a LAMMPS file[:element]")
     ap.add_argument("--thermostats", nargs="+", default=["langevin", "csvr"])
+    ap.add_argument("--lammps-seeds", type=int, nargs="+", default=None, help="LAMMPS seeds (default: 11 + n)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
@@ -54,18 +55,18 @@ def main():
         t_ours = time.time() - t0
         vol = abs(np.linalg.det(cell))
         kin = (len(pos) - 1) * KB_EV_PER_K * args.temperature / vol * EV_PER_A3_TO_GPA
-        for th in args.thermostats:
+        for th, lseed in [(th, sd) for th in args.thermostats for sd in (args.lammps_seeds or [11 + n])]:
             t0 = time.time()
             s_l, e_l, avg_l, rec_l = lammps_nvt_stress(
                 params, pos, cell, max_blocks=20, temperature_K=args.temperature, dt_fs=1.0,
                 damping_fs=args.damping_fs, equilibration_steps=eq, production_steps=steps, record_every=5,
-                seed=11 + n, thermostat=th)
+                seed=lseed, thermostat=th)
             t_l = time.time() - t0
             comb = np.sqrt(ours.stress_error_GPa ** 2 + e_l ** 2)
             z = (ours.stress_GPa - s_l) / comb
             z_nokin = (ours.stress_GPa + kin * np.eye(3) - s_l) / comb
             t_l_avg = block_average(rec_l[:, 6], max_blocks=20)
-            row = {"cells": n, "atoms": len(pos), "thermostat": th, "ps": args.ps,
+            row = {"cells": n, "atoms": len(pos), "thermostat": th, "lammps_seed": lseed, "ps": args.ps,
                    "ours_GPa": ours.stress_GPa.round(5).tolist(), "ours_err_GPa": ours.stress_error_GPa.round(5).tolist(),
                    "lammps_GPa": s_l.round(5).tolist(), "lammps_err_GPa": e_l.round(5).tolist(),
                    "z": z.round(2).tolist(), "max_abs_z": float(np.abs(z).max()),
@@ -77,7 +78,7 @@ def main():
                    "wall_s_ours": round(t_ours, 1), "wall_s_lammps": round(t_l, 1)}
             rows.append(row)
             if not args.json:
-                print(f"n={n} ({len(pos)} atoms) vs LAMMPS {th}, {args.ps} ps at {args.temperature} K:")
+                print(f"n={n} ({len(pos)} atoms) vs LAMMPS {th} (seed {lseed}), {args.ps} ps at {args.temperature} K:")
                 print("  ours   (GPa)", np.array2string(ours.stress_GPa, precision=4))
                 print("  +-          ", np.array2string(ours.stress_error_GPa, precision=4))
                 print("  LAMMPS (GPa)", np.array2string(s_l, precision=4))

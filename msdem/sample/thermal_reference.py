@@ -70,3 +70,52 @@ def lammps_nvt_stress(params: TersoffParams, positions_A, cell_A, *, max_blocks:
     rec = lammps_nvt_record(params, positions_A, cell_A, **run)
     avg: BlockAverage = block_average(rec[:, :6], max_blocks=max_blocks)
     return voigt_to_tensor(avg.mean), voigt_to_tensor(avg.error), avg, rec
+
+
+BAROSTATS = ("nph-langevin", "npt", "berendsen-langevin")
+
+
+def lammps_npt_lattice_record(params: TersoffParams, *, cells: int, a_start_A: float, temperature_K: float,
+                              dt_fs: float, damping_fs: float, pdamp_fs: float, equilibration_steps: int,
+                              production_steps: int, record_every: int, seed: int, barostat: str,
+                              bulk_modulus_GPa: float) -> np.ndarray:
+    """The production record (M, 3) of a LAMMPS run of the cubic n = `cells` sample at zero pressure:
+    lattice parameter lx/n (Å; cubic `iso` coupling), kinetic temperature (K), pressure (GPa).
+    `barostat`: nph-langevin = fix nph iso 0 0 pdamp + fix langevin T T damp seed zero yes (the NPT
+    ensemble, MTK barostat); npt = fix npt (Nosé–Hoover chains on both); berendsen-langevin =
+    fix nve + fix langevin + fix press/berendsen iso 0 0 pdamp modulus K (not the NPT ensemble, but its
+    mean pressure is zero: small volume fluctuations, the zero-stress volume)."""
+    if barostat not in BAROSTATS:
+        raise ValueError(f"barostat {barostat!r}: expected one of {BAROSTATS}")
+    from msdem.crystal import diamond_cell
+
+    pos, cell = diamond_cell(a_start_A, cells)
+    t = float(temperature_K)
+    damp = float(damping_fs) * 1e-3
+    pdamp = float(pdamp_fs) * 1e-3
+    lang = f"fix lang all langevin {t!r} {t!r} {damp!r} {int(seed)} zero yes"
+    fixes = {"nph-langevin": f"fix baro all nph iso 0.0 0.0 {pdamp!r}\n{lang}",
+             "npt": f"fix baro all npt temp {t!r} {t!r} {damp!r} iso 0.0 0.0 {pdamp!r}",
+             "berendsen-langevin": f"change_box all ortho\nfix integ all nve\n{lang}\nfix baro all press/berendsen iso 0.0 0.0 {pdamp!r} "
+                                   f"modulus {float(bulk_modulus_GPa) / BAR_TO_GPA!r}"}[barostat]
+    lmp = new_lammps()
+    try:
+        with tempfile.TemporaryDirectory(prefix="msdem_npt_") as tmp:
+            setup_tersoff(lmp, params, pos, cell)
+            out = Path(tmp) / "record.txt"
+            lmp.commands_string(f"""
+                timestep {float(dt_fs) * 1e-3!r}
+                velocity all create {t!r} {int(seed) + 1} mom yes rot no dist gaussian
+                {fixes}
+                run {int(equilibration_steps)}
+                variable alat equal lx/{int(cells)}
+                fix rec all ave/time 1 1 {int(record_every)} v_alat c_thermo_temp c_thermo_press file {out}
+                run {int(production_steps)}
+                unfix rec
+                """)
+            data = np.loadtxt(out, comments="#", ndmin=2)
+    finally:
+        lmp.close()
+    rec = data[:, 1:4].copy()
+    rec[:, 2] *= BAR_TO_GPA
+    return rec
