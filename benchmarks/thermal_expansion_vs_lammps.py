@@ -2,7 +2,7 @@
 at zero pressure (fix nph + fix langevin: NPT; fix press/berendsen + fix langevin: zero mean pressure) of
 the same n x n x n sample, potential and temperature.
 
-    python benchmarks/thermal_expansion_vs_lammps.py [--cells 2] [--temperature 300] [--ps 50] [--lammps-ps 200]
+    python benchmarks/thermal_expansion_vs_lammps.py [--cells 2] [--temperature 300] [--ps 50] [--lammps-ps 200] [--potential Si.tersoff]
 """
 
 import argparse
@@ -17,15 +17,21 @@ def main():
     ap.add_argument("--ps", type=float, default=50.0, help="our production window per Newton step, ps")
     ap.add_argument("--lammps-ps", type=float, default=200.0, help="LAMMPS production, ps")
     ap.add_argument("--barostats", nargs="+", default=["nph-langevin", "berendsen-langevin"])
+    ap.add_argument("--potential", default="paper_table2", help="paper_table2 or a LAMMPS file[:element]")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
     from msdem.sample.thermal import ThermalSettings, block_average
     from msdem.sample.thermal_expansion import zero_stress_lattice
     from msdem.sample.thermal_reference import lammps_npt_lattice_record
-    from msdem.tersoff import PAPER_TABLE2
+    from msdem.lammps_runner import potentials_dir
+    from msdem.tersoff import PAPER_TABLE2, TersoffParams
 
-    params = PAPER_TABLE2
+    if args.potential == "paper_table2":
+        params = PAPER_TABLE2
+    else:
+        path, _, el = args.potential.partition(":")
+        params = TersoffParams.from_lammps(potentials_dir() / path, *([el] if el else []))
     settings = ThermalSettings(temperature_K=args.temperature, dt_fs=1.0, damping_fs=100.0, equilibration_steps=5000,
                                production_steps=int(args.ps * 1000), record_every=5, max_blocks=20, skin_A=1.0)
     rows = []

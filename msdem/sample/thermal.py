@@ -44,6 +44,7 @@ the `ThermalState` it starts from) and whenever the displacement bound 2·max|Δ
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 from dataclasses import dataclass
 
@@ -64,6 +65,8 @@ RECORD_COLUMNS = ("sxx", "syy", "szz", "syz", "sxz", "sxy", "temperature_K", "en
 """Columns of a window's record: the instantaneous eq. 9 stress in GPa (Voigt order), the kinetic
 temperature, the potential energy and Σ_i (u_i − ū)_α ∂E/∂x_iα (eV) per axis α, u the displacement from
 `sites_A` (generalized equipartition: its mean is (N − 1) k_B T)."""
+
+log = logging.getLogger(__name__)
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -423,6 +426,10 @@ class ThermalSample:
         n = len(self.state.positions_A)
         stress = block_average(rec[:, :6], max_blocks=s.max_blocks)
         other = block_average(rec[:, 6:8], max_blocks=s.max_blocks)
+        if not stress.blocks_reliable:
+            log.warning("thermal sample: %d blocks of %d records for a stress autocorrelation time of %.1f records: "
+                        "the error bar is unreliable (want >= 8 blocks of >= 10 tau_int: a longer window)",
+                        stress.blocks, stress.block_length, stress.tau_int)
         return ThermalAverage(
             stress_GPa=voigt_to_tensor(stress.mean), stress_error_GPa=voigt_to_tensor(stress.error),
             temperature_K=float(other.mean[0]), temperature_error_K=float(other.error[0]),
