@@ -25,7 +25,11 @@ modes at exactly T, T = Σ m (v − v̄)² / (3 (N − 1) k_B).
 
 One step (h = Δt, forces F known): v += h/2·F/m; x += h/2·v; v = c₁ v + c₂ ξ (c₁ = exp(−h/τ),
 c₂ = sqrt((1 − c₁²) k_B T/m), ξ standard normal, mean over atoms removed); x += h/2·v; F = F(x);
-v += h/2·F/m. Stress, temperature and energy are recorded at full steps.
+v += h/2·F/m. Stress, temperature and energy are recorded at full steps. For a harmonic mode of frequency ω
+the positions are sampled exactly and the full-step velocities with ⟨v²⟩ = (k_B T/m)(1 − (hω/2)²) (BAOAB on
+a harmonic oscillator, Leimkuhler & Matthews 2013): at 1 fs and silicon's highest frequency (15.5 THz)
+0.24 % low, a bound on the bias of the kinetic temperature and of the kinetic term (5e-4 GPa for 64
+atoms at 300 K).
 
 Random stream: counter-based, explicit state. Normal ξ number c of a sample is a pure function of
 (key, c): SplitMix64's output function applied to key + (c + 1)·φ (φ = 0x9E3779B97F4A7C15, i.e. SplitMix64
