@@ -239,10 +239,11 @@ def write_if_changed(path, text: str) -> bool:
     return True
 
 
-def write_stage_configs(config: dict, folder) -> dict[str, str]:
+def write_stage_configs(config: dict, folder, write: bool = True) -> dict[str, str]:
     """`folder`/<stage>.yaml for every stage of `stage_configs` and `folder`/effective.yaml (the whole
     config but fit_chunks: for reading and for running a command by hand; no rule reads it), each
-    written only when its content changed; the stage files' paths by stage name."""
+    written only when its content changed (not at all with write=False: `snakemake --unlock`, which
+    must not replace a run's settings with config/config.yaml's); the stage files' paths by stage name."""
     def dump(obj) -> str:
         return yaml.safe_dump(obj, sort_keys=False, allow_unicode=True)
 
@@ -250,8 +251,10 @@ def write_stage_configs(config: dict, folder) -> dict[str, str]:
     paths = {}
     for stage, settings in stage_configs(config).items():
         paths[stage] = str(folder / f"{stage}.yaml")
-        write_if_changed(paths[stage], dump(settings))
-    write_if_changed(folder / "effective.yaml", dump(_without(config, "fit_chunks")))
+        if write:
+            write_if_changed(paths[stage], dump(settings))
+    if write:
+        write_if_changed(folder / "effective.yaml", dump(_without(config, "fit_chunks")))
     return paths
 
 

@@ -6,6 +6,8 @@ recovering run, `--rerun-incomplete`, writes again). `exit_with_snakemake()` fin
 ancestor process that is Snakemake and, on Linux, waits on a pidfd of it in a daemon thread: when it
 exits, this process logs one line and terminates itself with SIGTERM (the default action: exit;
 Snakemake's own SIGTERM on a cancelled job does the same). Nothing happens outside Snakemake.
+`exit_with(pid, ...)` does the same for any process: the LAMMPS child of msdem/stability/isolate.py
+stops with the msdem command that started it.
 """
 
 from __future__ import annotations
@@ -44,16 +46,29 @@ def exit_with_snakemake() -> int | None:
     pid = next((p for p, argv in _ancestors() if is_snakemake(argv)), None)
     if pid is None:
         return None
+    return pid if exit_with(pid, f"Snakemake (pid {pid})") else None
+
+
+def exit_with(pid: int, what: str, before_exit=None) -> bool:
+    """Terminate this process (SIGTERM) when process `pid` exits, after one log line naming `what` and
+    `before_exit()` (a clean-up) if given; False where it cannot be watched (gone, no pidfd)."""
+    if not hasattr(os, "pidfd_open"):
+        return False
     try:
         fd = os.pidfd_open(pid)
     except OSError:  # already gone, or a kernel before 5.3
-        return None
+        return False
 
     def wait() -> None:
         select.select([fd], [], [])  # readable once the process has exited
-        print(f"msdem: Snakemake (pid {pid}) has exited: stopping this job (pid {os.getpid()})",
-              file=sys.stderr, flush=True)
-        os.kill(os.getpid(), signal.SIGTERM)
+        try:
+            if before_exit is not None:
+                before_exit()
+            print(f"msdem: {what} has exited: stopping this job (pid {os.getpid()})", file=sys.stderr, flush=True)
+        except OSError:  # stderr a pipe to the process that died (BrokenPipeError): stop all the same
+            pass
+        finally:
+            os.kill(os.getpid(), signal.SIGTERM)
 
-    threading.Thread(target=wait, name="snakemake-watch", daemon=True).start()
-    return pid
+    threading.Thread(target=wait, name="parent-watch", daemon=True).start()
+    return True

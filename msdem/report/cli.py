@@ -26,9 +26,14 @@ def register(sub) -> None:
 
     p = sub.add_parser("regress", help="compare a summary.json with a baseline (CI regression report)")
     p.add_argument("summary", help="results/report/summary.json of the CI pipeline")
-    p.add_argument("baseline", help="tests/regression/baseline.json")
-    p.add_argument("--update", action="store_true",
-                   help="rewrite the baseline's values from this summary (keeping its tolerances) instead of comparing")
+    p.add_argument("baseline", help="tests/regression/baseline.json (with --exact: another run's summary.json)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--update", action="store_true",
+                      help="rewrite the baseline's values from this summary (keeping its tolerances) "
+                      "instead of comparing")
+    mode.add_argument("--exact", action="store_true",
+                      help="BASELINE is another run's summary.json: every value must be equal, bit for bit (wall times "
+                      "and resume steps left out); lists what differs")
     p.set_defaults(func=_cmd_regress)
 
     from msdem.report.docs import register as register_docs  # `msdem docs`: docs/*.md from committed JSON
@@ -50,6 +55,18 @@ def _cmd_regress(args) -> int:
 
     summary = load_json(args.summary, "summary")
     baseline = load_json(args.baseline, "baseline")
+    if args.exact:
+        from msdem.report.regress import compare_exact, compared_count, format_exact
+
+        rows, ok = compare_exact(summary, baseline)
+        if rows:
+            print(format_exact(rows))
+        n = compared_count(summary, baseline)
+        keys = ", ".join(r["key"] for r in rows)
+        print(f"regression (exact): all {n} values equal" if ok else
+              f"regression (exact): {len(rows)} of {n} values differ: {keys}")
+        sys.stdout.flush()
+        return 0 if ok else 1
     if args.update:
         values = update_baseline(summary, baseline, args.baseline)
         print(f"regression: wrote {len(values)} values from {args.summary} to {args.baseline}")

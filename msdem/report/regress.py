@@ -7,6 +7,10 @@ may be an fnmatch pattern ("scenes.*.nu"); an exact key wins over a pattern. Eve
 is printed; the check fails when one moved beyond its tolerance, is missing or not finite, or when
 the run has a quantity that a tolerance covers but the baseline lacks (a new scene: regenerate the
 baseline with `msdem regress SUMMARY BASELINE --update`).
+
+`--exact` compares two summaries instead (a rerun, a resumed run against an uninterrupted one): every
+leaf, numbers, strings and list entries included, must be equal, bit for bit; only what measures the run
+rather than its result (wall times, where a scene resumed: RUN_HISTORY_KEYS) is left out.
 """
 
 from __future__ import annotations
@@ -113,6 +117,64 @@ def update_baseline(summary: dict, baseline: dict, path) -> dict:
     out["values"], out["tolerances"] = values, tolerances
     atomic_write_json(path, out)
     return values
+
+
+# what a run measures about itself, not its result: wall times, the step a scene resumed from
+RUN_HISTORY_KEYS = ("*wall_s", "*wall_s.*", "setup_s", "*.setup_s", "resumed_from_step", "*.resumed_from_step")
+
+
+def leaves(obj, prefix: str = "") -> dict:
+    """Every leaf of a JSON document as {dotted key: value}; list entries by position ("a.0.b")."""
+    if isinstance(obj, dict):
+        items = obj.items()
+    elif isinstance(obj, list):
+        items = ((str(i), v) for i, v in enumerate(obj))
+    else:
+        return {prefix[:-1]: obj}
+    out: dict = {}
+    for k, v in items:
+        out.update(leaves(v, f"{prefix}{k}."))
+    return out
+
+
+def _same(a, b) -> bool:
+    """Equal values of the same JSON type; NaN equals NaN (a result, not a drift); 1 and 1.0 differ."""
+    if type(a) is not type(b):
+        return False
+    if isinstance(a, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
+
+
+def compare_exact(summary: dict, reference: dict, ignore=RUN_HISTORY_KEYS) -> tuple[list[dict], bool]:
+    """Rows of the leaves that differ ("DIFFERENT"), that only the reference has ("MISSING") or only the
+    summary ("NEW"), keys matching an `ignore` pattern left out; ok when there is none."""
+    run, ref = leaves(summary), leaves(reference)
+    skip = lambda key: any(fnmatch.fnmatchcase(key, pat) for pat in ignore)  # noqa: E731
+    rows = []
+    for key in sorted(set(run) | set(ref)):
+        if skip(key):
+            continue
+        if key not in run:
+            rows.append({"key": key, "reference": ref[key], "value": None, "status": "MISSING"})
+        elif key not in ref:
+            rows.append({"key": key, "reference": None, "value": run[key], "status": "NEW"})
+        elif not _same(run[key], ref[key]):
+            rows.append({"key": key, "reference": ref[key], "value": run[key], "status": "DIFFERENT"})
+    return rows, not rows
+
+
+def compared_count(summary: dict, reference: dict, ignore=RUN_HISTORY_KEYS) -> int:
+    """How many leaves `compare_exact` compares (those of either document, `ignore` left out)."""
+    keys = set(leaves(summary)) | set(leaves(reference))
+    return sum(not any(fnmatch.fnmatchcase(k, pat) for pat in ignore) for k in keys)
+
+
+def format_exact(rows) -> str:
+    out = [f"{'quantity':48s} {'reference':>24s} {'this run':>24s}  status"]
+    for r in rows:
+        out.append(f"{r['key']:48s} {r['reference']!r:>24} {r['value']!r:>24}  {r['status']}")
+    return "\n".join(out)
 
 
 def format_table(rows) -> str:

@@ -3,7 +3,8 @@ even a crash of the library becomes a record ({"error": ...}) and the screen goe
 
 `run_isolated("package.module:function", args, timeout_s)` pickles `args`, runs
 `function(*args)` in a child (`python -c`, no fork of this process, no re-import of __main__),
-and returns its dict, or {"error": "..."} when the child timed out, died or raised.
+and returns its dict, or {"error": "..."} when the child timed out, died or raised. The child stops
+when this process dies (msdem.parent_watch.exit_with), removing the temporary folder it was given.
 """
 
 from __future__ import annotations
@@ -14,10 +15,22 @@ import tempfile
 def child_main() -> None:
     """Entry of the isolated child: `python -c ...` with the target, the input and output pickle paths."""
     import importlib
+    import os
     import pickle
+    import shutil
     import sys
 
+    from msdem.parent_watch import exit_with
+
     target, src, dst = sys.argv[1], sys.argv[2], sys.argv[3]
+    parent = int(sys.argv[4]) if len(sys.argv) > 4 else None
+    if parent is not None:  # a killed parent (its Snakemake gone, kill -9) leaves no orphaned LAMMPS run behind
+        work = os.path.dirname(src)  # the parent's temporary folder, which it can no longer remove
+        if os.getppid() != parent:
+            shutil.rmtree(work, ignore_errors=True)
+            sys.exit(f"msdem: the process that started this LAMMPS run (pid {parent}) is gone")
+        exit_with(parent, f"msdem (pid {parent}), which started this LAMMPS run",
+                  lambda: shutil.rmtree(work, ignore_errors=True))
     with open(src, "rb") as fh:
         args = pickle.load(fh)
     try:
@@ -47,7 +60,8 @@ def run_isolated(target: str, args: tuple, timeout_s) -> dict:
         src, dst = os.path.join(work, "in.pkl"), os.path.join(work, "out.pkl")
         with open(src, "wb") as fh:
             pickle.dump(args, fh)
-        cmd = [sys.executable, "-c", "from msdem.stability.isolate import child_main; child_main()", target, src, dst]
+        cmd = [sys.executable, "-c", "from msdem.stability.isolate import child_main; child_main()", target, src, dst,
+               str(os.getpid())]
         env = child_environment(os.environ)
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s, env=env)

@@ -1,5 +1,6 @@
 # Settings and input functions shared by the rules (config validated and filled in by the Snakefile).
 import json
+import sys
 from pathlib import Path
 
 from msdem.stability import (
@@ -10,8 +11,12 @@ from msdem.config import write_stage_configs
 
 # Each stage's settings in its own file, results/config/<stage>.yaml (scenes/<scene>.yaml per scene),
 # written now and only when its content changed: a rule depends on the settings it reads alone, so a
-# new or changed scene reruns that scene (and the report), never the fit (msdem.config.stage_configs)
-STAGE_CONFIG = write_stage_configs(config, "results/config")
+# new or changed scene reruns that scene (and the report), never the fit (msdem.config.stage_configs).
+# Not by `snakemake --unlock`: given without the killed run's --configfile, it would write
+# config/config.yaml's settings, and the recovering run, writing them back, would rerun every stage
+STAGE_CONFIG = write_stage_configs(
+    config, "results/config", write="--unlock" not in sys.argv[1:]
+)
 FIT_CHUNKS = config[
     "fit_chunks"
 ]  # e.g. --config fit_chunks=16 (the Slurm profile sets it)
