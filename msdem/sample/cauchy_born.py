@@ -216,6 +216,17 @@ class CauchyBornMonitor:
                     raise CauchyBornError(f"dem.sample.cauchy_born: refuse: {msg}")
                 log.warning("Cauchy-Born instability: %s", msg)
 
+    STATE = ("cache", "unchecked", "unchecked_max_strain", "unstable", "first", "lowest", "wall_s")
+
+    def state_dict(self) -> dict:
+        """What the monitor has seen, for a scene's checkpoint: a resumed scene reports the states of the
+        whole run, not only those after the resume (benchmarks/soak.py found the difference)."""
+        return {k: getattr(self, k) for k in self.STATE}
+
+    def load_state_dict(self, state: dict) -> None:
+        for k in self.STATE:
+            setattr(self, k, state[k])
+
     def summary(self) -> dict:
         """The record for summary.json (this rank's elements: a distributed run sums
         cauchy_born_unstable_elements over the ranks)."""
