@@ -21,6 +21,9 @@ def main():
     t0 = time.perf_counter()
     res = {"cfl_sweep": st.cfl_sweep()}
     print("CFL sweep:", [(r["factor"], r["stable"]) for r in res["cfl_sweep"]], flush=True)
+    res["eigenvalue_limit_sweep"] = st.eigenvalue_limit_sweep()
+    print("eigenvalue-limit sweep:", [(r["mesh"], r["factor"], r["stable"]) for r in res["eigenvalue_limit_sweep"]],
+          flush=True)
     res["long_run_linear"] = st.long_run_linear()
     print("linear 1e4 steps:", res["long_run_linear"], flush=True)
     res["long_run_samples"] = st.long_run_samples(params)

@@ -145,6 +145,11 @@ class SampleLaw:
     def max_wave_speed(self) -> float:
         return max_wave_speed(self.c_crystal, self.density_kg_m3)
 
+    def small_strain_stiffness(self) -> np.ndarray:
+        """(E, 3, 3, 3, 3) Pa: each element's rotated relaxed cubic C, the samples' tangent at D = I
+        (`DEM`'s dt_limit 'eigenvalue')."""
+        return self._tangent if self._tangent is not None else rotate_stiffness(self.c_crystal, self.batch.rotations)
+
     def _check_tangent_range(self, d) -> None:
         g = d - np.eye(3)
         strain = np.max(np.abs(0.5 * (g + np.transpose(g, (0, 2, 1)))), axis=(1, 2))

@@ -82,6 +82,10 @@ class LinearElasticLaw:
     def max_wave_speed(self) -> float:
         return max_wave_speed(self.c if self.c.ndim == 4 else self.c.max(axis=0), self.density_kg_m3)
 
+    def small_strain_stiffness(self) -> np.ndarray:
+        """C (3, 3, 3, 3) or (E, 3, 3, 3, 3) Pa: the stiffness of `DEM`'s dt_limit 'eigenvalue'."""
+        return self.c
+
 
 def max_wave_speed(c, density_kg_m3: float, n_dirs: int = 400, seed: int = 0) -> float:
     """Largest eigenvalue of the acoustic tensor C_ijkl n_j n_l / ρ over directions, square-rooted."""
@@ -151,12 +155,21 @@ class DEMState:
 class DEM:
     """Vertex dynamics of a tetrahedral mesh with a per-element material law."""
 
+    DT_LIMITS = ("altitude", "eigenvalue")
+    """What dt_safety is a fraction of (`dt_cfl`): 'altitude' = `critical_time_step`, the smallest element
+    altitude over the largest wave speed (an estimate); 'eigenvalue' = `eigenvalue_time_step`, the exact
+    stability limit 2/ω_max of the law's small-strain stiffness on this mesh (the law needs
+    small_strain_stiffness())."""
+
     def __init__(self, mesh: TetMesh, law: MaterialLaw, dt_safety: float = 0.5, check_cfl: bool = True,
-                 energy_limit_J: float | None = None, comm=None):
+                 energy_limit_J: float | None = None, comm=None, dt_limit: str = "altitude"):
         from msdem.dem.parallel import SerialComm
 
         if not 0 < dt_safety < (1 if check_cfl else 10):
             raise ValueError(f"dt_safety = {dt_safety} must lie in (0, 1): a fraction of the CFL limit")
+        if dt_limit not in self.DT_LIMITS:
+            raise ValueError(f"dt_limit {dt_limit!r}: expected one of {self.DT_LIMITS}")
+        self.dt_limit = dt_limit
         self.energy_limit_J = energy_limit_J  # DivergenceError when kinetic + strain energy exceeds it
         self.mesh = mesh
         self.law = law
@@ -193,7 +206,7 @@ class DEM:
             self.mass_local = mass[self.halo.local]
             b = self.halo.boundary
             self._parts = [(np.flatnonzero(b), self._tets[b]), (np.flatnonzero(~b), self._tets[~b])]
-        self.dt_cfl = self.critical_time_step()
+        self.dt_cfl = self.critical_time_step() if dt_limit == "altitude" else self.eigenvalue_time_step()
         self.dt = dt_safety * self.dt_cfl
 
     def critical_time_step(self) -> float:
@@ -204,6 +217,29 @@ class DEM:
         areas = 0.5 * np.linalg.norm(np.cross(a, b), axis=-1)
         altitude = 3.0 * self.volume0_all / areas.max(axis=1)
         return float(altitude.min() / self.law.max_wave_speed())
+
+    def eigenvalue_time_step(self) -> float:
+        """2/ω_max, the central-difference stability limit of the mesh with the law's small-strain stiffness:
+        ω_max² the largest eigenvalue of M⁻¹K (K of the constant-strain tetrahedra, assembled from this rank's
+        elements and summed over the ranks; M the lumped masses; free vertices, so a constrained one only
+        lowers ω_max). Lanczos (ARPACK) from a fixed start vector: every rank gets the same step. A law that
+        stiffens under strain raises ω_max in proportion to its wave speed: dt_safety must leave that margin."""
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.linalg import LinearOperator, eigsh
+
+        c = np.broadcast_to(self.law.small_strain_stiffness(), (len(self.owned), 3, 3, 3, 3))
+        inv = self.ref_edges_inv  # row c−1: ∇N_c of the own elements
+        grad = np.concatenate([-inv.sum(axis=1, keepdims=True), inv], axis=1)
+        ke = np.einsum("e,eaj,eijkl,ebl->eaibk", self.volume0, grad, c, grad).reshape(-1, 12, 12)
+        dofs = (3 * self.mesh.tets[self.owned][:, :, None] + np.arange(3)).reshape(-1, 12)
+        n = 3 * len(self.mesh.nodes)
+        k = coo_matrix((ke.ravel(), (np.repeat(dofs, 12, axis=1).ravel(), np.tile(dofs, (1, 12)).ravel())),
+                       shape=(n, n)).tocsr()
+        scale = np.repeat(1.0 / np.sqrt(self.mass), 3)  # M^-1/2 K M^-1/2: symmetric, same eigenvalues
+        op = LinearOperator((n, n), matvec=lambda x: scale * self.comm.sum(k @ (scale * np.ravel(x))), dtype=float)
+        start = np.random.default_rng(0).standard_normal(n)
+        lam = eigsh(op, k=1, which="LA", v0=start, tol=1e-10, return_eigenvectors=False)[0]
+        return float(2.0 / np.sqrt(lam))
 
     def _vertices(self, nodes, period) -> np.ndarray:
         """(E_own, 4, 3) vertex positions of this rank's elements."""

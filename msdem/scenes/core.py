@@ -93,7 +93,8 @@ def initial_slope(strain, values, points: int = 3) -> float:
 
 def run_tension(law, cells, size_nm, strain_max=1e-3, increments=2, deform_steps=2, stabilize_steps=0,
                 damping=0.2, residual_force_rel=1e-3, kinetic_energy_rel=1e-6, max_stabilize_steps=5000,
-                dt_safety=0.5, progress=None, checkpoint=None, comm=None, path="sweep", mesh=None) -> dict:
+                dt_safety=0.5, progress=None, checkpoint=None, comm=None, path="sweep", mesh=None,
+                dt_limit="altitude") -> dict:
     """Periodic along x, stretched quasi-statically, lateral faces free (`tension_path`: up to
     +strain_max, then down to −strain_max). Each increment: `deform_steps` macro steps at constant
     period speed (nodes mapped affinely with the last measured Poisson contraction), then damped
@@ -106,7 +107,7 @@ def run_tension(law, cells, size_nm, strain_max=1e-3, increments=2, deform_steps
     mean of the volume-averaged F_yy − 1 and F_zz − 1 (engineering, as box lengths). `mesh`: the
     scene's own (msdem.scenes.setup.SceneSetup), built here from cells and size_nm when None."""
     mesh = scene_mesh("tension", cells, size_nm) if mesh is None else mesh
-    dem = DEM(mesh, law, dt_safety=dt_safety, comm=comm)
+    dem = DEM(mesh, law, dt_safety=dt_safety, comm=comm, dt_limit=dt_limit)
     state = dem.initial_state()
     lx0 = mesh.period[0]
     v0 = dem.volume(state)
@@ -210,7 +211,7 @@ def _lateral_strain(dem, state) -> float:
 
 def run_wave(law, kind, cells, size_nm, velocity_m_s=1.0, travel_fraction=0.75, dt_safety=0.5, n_probes=12,
              n_frames=2, progress=None, expected_speed_m_s=None, ramp_elements=12.0, checkpoint=None,
-             vtu_dir=None, comm=None, front="half_amplitude", mesh=None) -> dict:
+             vtu_dir=None, comm=None, front="half_amplitude", mesh=None, dt_limit="altitude") -> dict:
     """Plate, rod or shear wave from a velocity v0 imposed on the x = 0 face, ramped up smoothly
     (v0·(1 − cos πt/τ)/2 over τ = ramp_elements·h/c, so the front carries no wavelengths the
     mesh cannot resolve, and for the rod none short against its width); the front speed from a
@@ -222,10 +223,11 @@ def run_wave(law, kind, cells, size_nm, velocity_m_s=1.0, travel_fraction=0.75, 
       front's structure: the non-dissipative mesh turns a steepening shock into a widening oscillatory
       front, whose half-amplitude point falls behind the mean front (issue 17: −0.64 % after 60 elements
       of travel along [100] at 300 m/s).
-    `mesh`: the scene's own (msdem.scenes.setup.SceneSetup), built here from cells and size_nm when None."""
+    `mesh`: the scene's own (msdem.scenes.setup.SceneSetup), built here from cells and size_nm when None;
+    dt = dt_safety × the limit `dt_limit` names (msdem.dem.model.DEM.DT_LIMITS)."""
     component = 1 if kind == "shear" else 0
     mesh = scene_mesh(kind, cells, size_nm) if mesh is None else mesh
-    dem = DEM(mesh, law, dt_safety=dt_safety, comm=comm)
+    dem = DEM(mesh, law, dt_safety=dt_safety, comm=comm, dt_limit=dt_limit)
     state = dem.initial_state()
     length = size_nm[0] * M_PER_NM
     x = mesh.nodes[:, 0]

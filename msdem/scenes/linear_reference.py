@@ -22,23 +22,29 @@ from msdem.elasticity import rotated_cubic_stiffness_pa
 
 
 class FixedSpeedLinearLaw(LinearElasticLaw):
-    """`LinearElasticLaw` whose CFL wave speed is given: the DEM then picks the time step of the law it
-    replaces (dt = dt_safety · altitude / max_wave_speed), bit for bit."""
+    """`LinearElasticLaw` whose CFL wave speed (and, where given, the stiffness of the eigenvalue limit)
+    is given: the DEM then picks the time step of the law it replaces (dt = dt_safety · altitude /
+    max_wave_speed, or dt_safety · 2/ω_max of `dt_stiffness_pa`), bit for bit."""
 
-    def __init__(self, stiffness_pa, density_kg_m3: float, max_wave_speed_m_s: float):
+    def __init__(self, stiffness_pa, density_kg_m3: float, max_wave_speed_m_s: float, dt_stiffness_pa=None):
         super().__init__(stiffness_pa, density_kg_m3)
         self.max_wave_speed_m_s = float(max_wave_speed_m_s)
+        self.dt_stiffness_pa = dt_stiffness_pa
 
     def max_wave_speed(self) -> float:
         return self.max_wave_speed_m_s
+
+    def small_strain_stiffness(self) -> np.ndarray:
+        return self.c if self.dt_stiffness_pa is None else self.dt_stiffness_pa
 
 
 def linear_reference_law(sample_law, cubic_gpa) -> FixedSpeedLinearLaw:
     """The small-strain law of a `SampleLaw`'s elements: C_e = Q_e·C(C11, C12, C44)·Q_e (cubic_gpa the
     relaxed constants in GPa, Q_e = sample_law.batch.rotations, the element's lattice rotation), its
-    density, and its CFL speed."""
+    density, its CFL speed and the stiffness of its eigenvalue time step (the sample law's own)."""
     c = rotated_cubic_stiffness_pa(cubic_gpa, sample_law.batch.rotations)
-    return FixedSpeedLinearLaw(c, sample_law.density_kg_m3, sample_law.max_wave_speed())
+    return FixedSpeedLinearLaw(c, sample_law.density_kg_m3, sample_law.max_wave_speed(),
+                               dt_stiffness_pa=sample_law.small_strain_stiffness())
 
 
 def linear_wave(sample_law, cubic_gpa, kind, cells, size_nm, **kwargs) -> dict:

@@ -88,16 +88,31 @@ def simple_wave(strain, stress_pa, *, density_kg_m3: float, piston_m_s: float, r
 
     if piston_m_s == 0 or ramp_s <= 0:
         raise ValueError(f"simple wave: piston {piston_m_s} m/s over {ramp_s} s drives no wave")
-    eps_tab = np.asarray(strain, float)
-    order = np.argsort(eps_tab)
-    spline = CubicSpline(eps_tab[order], np.asarray(stress_pa, float)[order])
-    end = eps_tab.min() if piston_m_s > 0 else eps_tab.max()
-    eps = np.linspace(0.0, end, STRAIN_POINTS)
-    modulus = spline(eps, 1)
-    c = np.sqrt(np.maximum(modulus, 0.0) / density_kg_m3)
-    v = -cumulative_trapezoid(c, eps, initial=0.0)  # of the sign of v0 along the branch
+    eps_all = np.asarray(strain, float)
+    sig_all = np.asarray(stress_pa, float)
+
+    def branch(keep):
+        order = np.argsort(eps_all[keep])
+        spl = CubicSpline(eps_all[keep][order], sig_all[keep][order])
+        e = np.linspace(0.0, eps_all[keep].min() if piston_m_s > 0 else eps_all[keep].max(), STRAIN_POINTS)
+        mod = spl(e, 1)
+        vv = -cumulative_trapezoid(np.sqrt(np.maximum(mod, 0.0) / density_kg_m3), e, initial=0.0)
+        return spl, e, mod, vv, np.flatnonzero(np.abs(vv) >= abs(piston_m_s))
+
+    spline, eps, modulus, v, reach = branch(np.ones(len(eps_all), bool))
+    if reach.size:  # the spline through the wave's own strains and the next tabulated one beyond: a curve that
+        # turns past them (Si.tersoff's 512-atom [100] curve peaks at -5 % where the wave of 300 m/s reaches
+        # -4.07 %) would otherwise bend the spline at the strains the wave visits (-0.49 % at its level 0.75)
+        q = eps_all * np.sign(eps[-1])  # along the branch, > 0 on it
+        beyond = q > abs(eps[reach[0]])
+        keep = ~beyond
+        if beyond.any():
+            keep[np.flatnonzero(beyond)[np.argmin(q[beyond])]] = True
+        trimmed = branch(keep) if keep.sum() >= 4 else None
+        if trimmed is not None and trimmed[4].size:
+            spline, eps, modulus, v, reach = trimmed
+    end = eps[-1]
     bad = np.flatnonzero(modulus <= 0)
-    reach = np.flatnonzero(np.abs(v) >= abs(piston_m_s))
     if bad.size and (not reach.size or bad[0] <= reach[0]):  # only the strains the wave visits matter
         raise ValueError(f"simple wave: σ′(ε) ≤ 0 at ε = {eps[bad[0]]:+.4f}, before the strain of "
                          f"{piston_m_s} m/s (no sound speed there)")

@@ -1,7 +1,8 @@
 """Stress tests of numerical stability (results in results/benchmarks/stability.json).
 
 - time step swept up to and past the CFL limit: instability is detected by energy growth and
-  stops the run with DivergenceError (never silent NaNs);
+  stops the run with DivergenceError (never silent NaNs); the same about the exact limit 2/ω_max
+  (dt_limit 'eigenvalue'): stable just below it, unstable just above;
 - long runs: energy drift over 10⁴ macro steps with the linear law, and a long run with samples;
 - large strain: uniaxial tension of one sample up to its instability (the stress peak);
 - sample relaxations that do not converge are counted per element.
@@ -46,6 +47,34 @@ def cfl_sweep(factors=(0.5, 0.8, 0.9, 0.95, 1.0, 1.05, 1.2, 1.5, 2.0), steps=200
         except DivergenceError as exc:
             row.update(stable=False, steps=state.step, message=str(exc))
         out.append(row)
+    return out
+
+
+def eigenvalue_limit_sweep(factors=(0.9, 0.98, 1.02, 1.1), steps=2000, meshes=None) -> list[dict]:
+    """`cfl_sweep` with dt = factor × the exact limit 2/ω_max (DEM dt_limit 'eigenvalue') on a 1-D plate
+    chain ([24, 1, 1], periodic y and z) and a 3-D periodic box ([3, 3, 3]): stable below 1, unstable
+    above (random node velocities excite every mode; instability shows as energy growth past 10×). Also
+    the altitude estimate over the exact limit, the head room dt_limit 'eigenvalue' takes."""
+    meshes = meshes or {"plate_24x1x1": box_mesh((24, 1, 1), (240e-9, 10e-9, 10e-9), periodic=(False, True, True)),
+                        "box_3x3x3": box_mesh((3, 3, 3), (30e-9,) * 3, periodic=(True, True, True))}
+    out = []
+    for name, mesh in meshes.items():
+        altitude = DEM(mesh, LINEAR).dt_cfl
+        for f in factors:
+            dem = DEM(mesh, LINEAR, dt_safety=f, check_cfl=False, dt_limit="eigenvalue")
+            state = _random_vibration(dem)
+            e0 = dem.kinetic_energy(state) + dem.strain_energy(state)
+            dem.energy_limit_J = 10.0 * e0
+            row = {"mesh": name, "factor": f, "dt_s": dem.dt, "dt_eigenvalue_s": dem.dt_cfl,
+                   "altitude_over_eigenvalue": altitude / dem.dt_cfl}
+            try:
+                for _ in range(steps):
+                    dem.verlet_step(state)
+                row.update(stable=True, steps=steps,
+                           energy_ratio=(dem.kinetic_energy(state) + dem.strain_energy(state)) / e0)
+            except DivergenceError as exc:
+                row.update(stable=False, steps=state.step, message=str(exc))
+            out.append(row)
     return out
 
 

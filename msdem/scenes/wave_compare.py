@@ -2,9 +2,12 @@
 mesh with the linear law against c0: the validation of the wave scenes (issue 30).
 
 Per level f·v0 (f = 0.25, 0.5, 0.75) the arrival speed is the slope of a line fit of the first times the
-plane-averaged velocity reaches f·v0 at the probe planes (as run_wave times 0.5 for measured_m_s); the
-exact solution's arrival times at the same probes get the same fit, so a level that a shock has
-absorbed is judged by what the exact solution does there too. Three numbers per level:
+plane-averaged velocity reaches f·v0 at the probe planes (as run_wave times 0.5 for measured_m_s), where
+the exact solution is a simple wave the mesh resolves (`level_planes`: the run's probes where they all lie
+within X*/3 of the piston, X* the first crossing of characteristics; for a forming shock every plane from
+two ramp lengths to X*/3, its simple-wave phase, the shock after it being judged against
+Rankine–Hugoniot); the exact solution's arrival times at the same planes get the same fit. Three
+numbers per level:
 - `linear_rel`: the linear-law rerun against c0 (every level of the linear law runs at c0): the mesh's
   own dispersion of the ramp (its resolution);
 - `exact_rel`: the samples' run against the exact solution of the LAMMPS curve;
@@ -52,9 +55,10 @@ def _columns(plane_x_m, probe_x_m) -> np.ndarray:
     return np.array([int(np.argmin(np.abs(plane_x_m - x))) for x in probe_x_m])
 
 
-def level_arrivals(run: dict, piston_m_s: float, fractions=LEVELS) -> dict:
-    """{f: arrival times (s) at run['probe_plane_x_m']} of the plane-averaged velocity reaching f·v0."""
-    cols = _columns(run["plane_x_m"], run["probe_plane_x_m"])
+def level_arrivals(run: dict, piston_m_s: float, fractions=LEVELS, x_m=None) -> dict:
+    """{f: arrival times (s) at the planes x_m (default run['probe_plane_x_m']) of the plane-averaged
+    velocity reaching f·v0."""
+    cols = _columns(run["plane_x_m"], run["probe_plane_x_m"] if x_m is None else x_m)
     norm = np.asarray(run["plane_velocity_m_s"])[:, cols] / piston_m_s
     return {f: first_crossings(np.asarray(run["times_s"]), norm, f) for f in fractions}
 
@@ -62,6 +66,28 @@ def level_arrivals(run: dict, piston_m_s: float, fractions=LEVELS) -> dict:
 def _slope(x, t) -> float | None:
     ok = np.isfinite(t)
     return float(np.polyfit(t[ok], x[ok], 1)[0]) if ok.sum() >= 3 else None
+
+
+#: the simple wave is judged where its characteristics have converged by at most this fraction of the
+#: way to their first crossing (X ≤ X*/3: the profile at most 1.5 times as steep as the ramp): closer to
+#: X* it steepens beyond what any mesh resolves (measured on shock_100, 12-element ramp: the levels with
+#: the mesh's dispersion divided out within 0.04 % over 20-60 elements, X* = 186, and 0.5 % at 130-186)
+RESOLVED_FRACTION = 1.0 / 3.0
+
+
+def level_planes(run: dict, wave: sw.SimpleWave) -> tuple[np.ndarray, str]:
+    """The planes (x, m) whose level arrivals are compared, and which: 'probes' (the run's probes, all
+    within X*/3 of the piston: no characteristics cross near them); 'simple wave' (every plane from
+    two ramp lengths c0·τ to RESOLVED_FRACTION·X*, where the probes reach beyond it: a forming shock's
+    simple-wave phase); 'all probes' (fewer than 3 planes there: the levels timed through the shock,
+    the exact solution's arrivals by the same fit)."""
+    probes = np.asarray(run["probe_plane_x_m"], float)
+    x_end = RESOLVED_FRACTION * wave.crossing_m if np.isfinite(wave.crossing_m) else np.inf
+    if probes[-1] <= x_end:
+        return probes, "probes"
+    planes = np.asarray(run["plane_x_m"], float)
+    sel = planes[(planes >= 2.0 * wave.c0_m_s * wave.ramp_s) & (planes <= x_end)]
+    return (sel, "simple wave") if len(sel) >= 3 else (probes, "all probes")
 
 
 def compare_wave(run: dict, linear: dict, wave: sw.SimpleWave, *, rankine_hugoniot_m_s: float,
@@ -73,12 +99,14 @@ def compare_wave(run: dict, linear: dict, wave: sw.SimpleWave, *, rankine_hugoni
     x = np.asarray(run["probe_plane_x_m"], float)
     times = np.asarray(run["times_s"])
     t_end = float(times[-1])
-    dem, lin = level_arrivals(run, v0), level_arrivals(linear, v0)
+    xl, which = level_planes(run, wave)
+    dem, lin = level_arrivals(run, v0, x_m=xl), level_arrivals(linear, v0, x_m=xl)
     levels = {}
     for f in LEVELS:
-        exact_t = np.array([sw.arrival_s(wave, xi, f, 2.0 * t_end) for xi in x])
-        d, ln, e = _slope(x, dem[f]), _slope(x, lin[f]), _slope(x, exact_t)
-        row = {"level": f, "measured_m_s": d, "linear_m_s": ln, "exact_m_s": e,
+        exact_t = np.array([sw.arrival_s(wave, xi, f, 2.0 * t_end) for xi in xl])
+        d, ln, e = _slope(xl, dem[f]), _slope(xl, lin[f]), _slope(xl, exact_t)
+        row = {"level": f, "planes": which, "planes_m": [float(xl[0]), float(xl[-1])], "n_planes": int(len(xl)),
+               "measured_m_s": d, "linear_m_s": ln, "exact_m_s": e,
                "linear_rel": None if ln is None else ln / c0 - 1.0,
                "exact_rel": None if d is None or e is None else d / e - 1.0}
         row["exact_over_linear_rel"] = (None if row["exact_rel"] is None or row["linear_rel"] is None
@@ -104,10 +132,15 @@ def compare_wave(run: dict, linear: dict, wave: sw.SimpleWave, *, rankine_hugoni
            "levels": levels, "profiles": profiles, "shock": None}
     t_abs = sw.absorbed_s(wave)
     if np.isfinite(t_abs):
+        out["absorbed_s"] = t_abs
+    # the shock's place at the absorption, where that comes before the end (far beyond it the folded
+    # characteristics of a curve like Si.tersoff's [100] may fold twice: no single shock to place)
+    if np.isfinite(t_abs) and t_abs <= t_end:
         x_abs = sw.shock_at(wave, t_abs * (1 + 1e-9))["x_m"]
-        out.update(absorbed_s=t_abs, absorbed_m=x_abs)
+        out["absorbed_m"] = x_abs
         beyond = x >= x_abs
-        if beyond.sum() >= 3 and np.all(np.isfinite(dem[0.5][beyond])):
+        half = level_arrivals(run, v0, (0.5,))[0.5]
+        if beyond.sum() >= 3 and np.all(np.isfinite(half[beyond])):
             out["shock"] = shock_block(run, wave, x[beyond], level_arrivals(run, v0, (0.1, 0.5, 0.9)), beyond,
                                        rankine_hugoniot_m_s, rankine_hugoniot_strain, strain, stress_pa, x_abs, h)
             # the linear law rings too (the mesh's dispersion of the ramp): over the same planes behind its front

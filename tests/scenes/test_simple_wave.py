@@ -138,3 +138,23 @@ def test_curves_that_cannot_carry_the_wave_are_refused():
         sw.simple_wave(EPS[EPS > -0.01], M * EPS[EPS > -0.01], density_kg_m3=RHO, piston_m_s=300.0, ramp_s=tau)
     with pytest.raises(ValueError, match="σ′"):
         sw.simple_wave(EPS, M * (EPS + 10 * EPS**2), density_kg_m3=RHO, piston_m_s=300.0, ramp_s=tau)
+
+
+def test_a_curve_that_turns_past_the_wave_strain_does_not_bend_its_levels():
+    """Only the strains the wave visits (and the next tabulated one) shape the spline: a LAMMPS curve
+    tabulated every 0.5 % that peaks past them (Si.tersoff's 512-atom [100] curve at −5 %, a lattice
+    instability, where a 300 m/s wave reaches −4.07 %) leaves the levels those of the curve without the peak."""
+    from scipy.interpolate import CubicSpline
+
+    eps = np.linspace(-0.1, 0.0, 21)
+    sig = M * (eps - 0.5 * 2.0 * eps**2)  # β = 2: the wave of 300 m/s reaches ε ≈ −3.6 %
+    turned = np.where(eps <= -0.045, M * (-0.04 - 0.04**2), sig)  # flat past −4 %: σ′ = 0 there
+    tau = 12 * H / C0
+    w, w_turned = (sw.simple_wave(eps, s, density_kg_m3=RHO, piston_m_s=300.0, ramp_s=tau) for s in (sig, turned))
+    assert -0.04 < w.strain[-1] < -0.035
+    assert np.allclose(w_turned.speed_m_s, w.speed_m_s, rtol=1e-9, atol=0)
+    assert closed_form_speed(2.0, 300.0) == pytest.approx(w.speed_m_s[-1], rel=1e-6)
+    # a spline through the whole turned table is bent where the wave runs: the test can fail
+    whole = CubicSpline(eps, turned)
+    e_top = w.strain[-1]
+    assert abs(np.sqrt(whole(e_top, 1) / RHO) / w.speed_m_s[-1] - 1) > 1e-3

@@ -17,6 +17,24 @@ def test_time_step_past_cfl_is_detected():
         assert "exceeds the limit" in by[f]["message"] and "CFL estimate" in by[f]["message"]
 
 
+def test_eigenvalue_time_step_is_the_stability_limit():
+    """dt_limit 'eigenvalue' (2/ω_max of M⁻¹K): random vibration stays bounded 2 % below it and blows up
+    2 % above, on the 1-D plate chain and a 3-D box; on the chain it is h/c_L (Courant number 1), where
+    the altitude estimate gives 1/√2 of it for this isotropic law."""
+    import numpy as np
+
+    rows = st.eigenvalue_limit_sweep(factors=(0.98, 1.02), steps=300)
+    assert {r["mesh"] for r in rows} == {"plate_24x1x1", "box_3x3x3"}
+    for r in rows:
+        assert r["stable"] == (r["factor"] < 1), r
+    plate = next(r for r in rows if r["mesh"] == "plate_24x1x1")
+    c_l = np.sqrt(st.LINEAR.c[0, 0, 0, 0] / st.LINEAR.density_kg_m3)
+    assert plate["dt_eigenvalue_s"] == pytest.approx(10e-9 / c_l, rel=1e-9)
+    assert plate["altitude_over_eigenvalue"] == pytest.approx(2 ** -0.5, rel=1e-9)
+    box = next(r for r in rows if r["mesh"] == "box_3x3x3")
+    assert 0.8 < box["altitude_over_eigenvalue"] < 1.0  # in 3-D the estimate is close (0.90 measured)
+
+
 def test_config_time_step_factor_must_be_below_one():
     with pytest.raises(ValueError, match="must lie in"):
         DEM(box_mesh((1, 1, 1), (1e-8,) * 3), st.LINEAR, dt_safety=1.2)
