@@ -84,8 +84,9 @@ def exact_wave_section(scenes: dict, outdir) -> tuple[dict, str]:
     ln = ["", "## Single-crystal plate waves against the exact 1-D solution", "",
           "Each velocity level f·v0 of a simple wave runs at c(ε(f·v0)) = (σ′(ε)/ρ0)^½ of the LAMMPS "
           "uniaxial-strain curve until characteristics cross; the crossing distance X* and the regime follow "
-          "from the scene's ramp (msdem/scenes/simple_wave.py). Speeds: line fits of the levels' arrival times at "
-          "the probe planes. 'linear law vs c0': the same mesh, drive and dt with each element's cubic C (the "
+          "from the scene's ramp (msdem/scenes/simple_wave.py). Speeds: line fits of the levels' arrival times where "
+          "the exact solution is a simple wave the mesh resolves: the probe planes, or for a forming shock every "
+          "plane from two ramp lengths to X*/3 (msdem/scenes/wave_compare.py). 'linear law vs c0': the same mesh, drive and dt with each element's cubic C (the "
           f"mesh's resolution; bound {100 * LINEAR_TOL:.1f} %); 'samples vs exact' (bound {100 * EXACT_TOL:.1f} %); "
           f"'divided': (1 + samples vs exact)/(1 + linear vs c0) − 1 (bound {100 * DIVIDED_TOL:.1f} %). L1: "
           "∫|v_DEM − v_exact| dX over |v0|·c0τ (the ramp's length).", "",
