@@ -186,6 +186,103 @@ def elastic_constants(params: TersoffParams, *, relaxed: bool) -> dict:
     return out
 
 
+# -- fast path: differences of the exact numba stress (the fit's held-out score; no JAX compile) --------
+
+class _PrimitiveCellEngine:
+    """The numba energy, forces and virial of the 2-atom cell near its reference (|strain| well below
+    the 0.3 Å skin's reach): one neighbour list, built at the reference with a skin, serves every state."""
+
+    def __init__(self, params: TersoffParams, a0_A: float, skin_A: float = 0.3):
+        from msdem.tersoff.kernel import NeighborList
+
+        self._p = params.as_array()
+        self.nl = NeighborList(params.cutoff, skin_A)
+        self.nl.update(a0_A * PRIM_SITES, a0_A * PRIM_CELL, (True, True, True))
+
+    def compute(self, positions, cell):
+        from msdem.tersoff.kernel import energy_forces_virial
+
+        pos = np.ascontiguousarray(positions, dtype=float)
+        forces, virial = np.empty_like(pos), np.empty((3, 3))
+        nl = self.nl
+        e = energy_forces_virial(pos, np.ascontiguousarray(cell, dtype=float), nl.count, nl.nbr_j, nl.nbr_shift,
+                                 self._p, forces, virial)
+        return e, forces, virial
+
+
+def _strain_state(engine, a0_A: float, v, u) -> tuple[np.ndarray, np.ndarray]:
+    """(∂W/∂v (6,), ∂W/∂u (3,)) of the 2-atom cell at Voigt strain v, second site shifted by u (reference
+    Å), W the energy per reference volume (eV/Å³): the second Piola–Kirchhoff stress S = F⁻¹ τ F⁻ᵀ / V0
+    (τ the numba virial) in Voigt order, and Fᵀ ∂E/∂x₂ / V0."""
+    f = stretch_of_strain(strain_tensor(np.asarray(v, float)))
+    sites = a0_A * PRIM_SITES.copy()
+    sites[1] += u
+    _, forces, virial = engine.compute(sites @ f.T, (a0_A * PRIM_CELL) @ f.T)
+    v0 = a0_A**3 / 4.0
+    finv = np.linalg.inv(f)
+    s = finv @ virial @ finv.T / v0
+    return (np.array([s[0, 0], s[1, 1], s[2, 2], s[1, 2], s[0, 2], s[0, 1]]), -(f.T @ forces[1]) / v0)
+
+
+def relaxation_path(engine, a0_A: float, shift_step_A: float = 1e-5) -> np.ndarray:
+    """Γ (3, 6) of the first-order relaxation u = Γ v, −W_uu⁻¹ W_uv, by central differences of the
+    exact ∂W/∂u (step `shift_step_A` Å in u, the same number in strain)."""
+    h = shift_step_A
+    w_uu = np.empty((3, 3))
+    w_uv = np.empty((3, 6))
+    zero6, zero3 = np.zeros(6), np.zeros(3)
+    for k in range(3):
+        du = h * np.eye(3)[k]
+        w_uu[:, k] = (_strain_state(engine, a0_A, zero6, du)[1] - _strain_state(engine, a0_A, zero6, -du)[1]) / (2 * h)
+    for j in range(6):
+        dv = h * np.eye(6)[j]
+        w_uv[:, j] = (_strain_state(engine, a0_A, dv, zero3)[1] - _strain_state(engine, a0_A, -dv, zero3)[1]) / (2 * h)
+    return -np.linalg.solve(0.5 * (w_uu + w_uu.T), w_uv)
+
+
+def elastic_constants_fast(params: TersoffParams, a0_A: float, *, strain_step: float = 2e-4,
+                           relaxed: bool = True) -> dict:
+    """C11, C12, C44 and the six relaxed third-order constants (GPa) of the set at lattice constant a0_A
+    (its zero-stress one: on the exact-fit family, the target a*), by central differences of the exact
+    numba stress along the relaxation path: g(v) = dW(v, Γ v)/dv = S + Γᵀ ∂W/∂u, C_ij = ∂g_i/∂v_j and
+    C_ijk = ∂²g_i/∂v_j∂v_k (the same constants as `elastic_constants(relaxed=True)`, which the tests
+    hold this to; `relaxed=False`: Γ = 0, the unrelaxed constants). B′ = −(C111 + 6 C112 + 2 C123)/(9B)
+    (zero pressure) and β₁₀₀ with them. The step's truncation error is O(h²): 2e-4 GPa at the default
+    2e-4 on the paper's set (measured against the exact path). 33 stress evaluations of a 2-atom cell,
+    one neighbour list: about 2 ms."""
+    engine = _PrimitiveCellEngine(params, a0_A)
+    gamma = relaxation_path(engine, a0_A) if relaxed else np.zeros((3, 6))
+    h = strain_step
+
+    def g(*pairs):
+        v = np.zeros(6)
+        for index, sign in pairs:
+            v[index - 1] += sign * h
+        s, du = _strain_state(engine, a0_A, v, gamma @ v)
+        return s + gamma.T @ du
+
+    g0 = g()
+    p1, m1 = g((1, 1)), g((1, -1))
+    p4, m4 = g((4, 1)), g((4, -1))
+    p5, m5 = g((5, 1)), g((5, -1))
+
+    def second(p, m, i):
+        return (p[i - 1] - 2.0 * g0[i - 1] + m[i - 1]) / (h * h)
+
+    def mixed(i, a, b):
+        return (g((a, 1), (b, 1))[i - 1] - g((a, 1), (b, -1))[i - 1] - g((a, -1), (b, 1))[i - 1]
+                + g((a, -1), (b, -1))[i - 1]) / (4.0 * h * h)
+
+    out = {"C11": (p1[0] - m1[0]) / (2 * h), "C12": (p1[1] - m1[1]) / (2 * h), "C44": (p4[3] - m4[3]) / (2 * h),
+           "C111": second(p1, m1, 1), "C112": second(p1, m1, 2), "C123": mixed(1, 2, 3),
+           "C144": second(p4, m4, 1), "C155": second(p5, m5, 1), "C456": mixed(4, 5, 6)}
+    out = {k: float(x) * EV_PER_A3_TO_GPA for k, x in out.items()}
+    bulk = (out["C11"] + 2.0 * out["C12"]) / 3.0
+    out["B_prime"] = -(out["C111"] + 6.0 * out["C112"] + 2.0 * out["C123"]) / (9.0 * bulk)
+    out["beta_100"] = beta_100(out["C11"], out["C111"])
+    return out
+
+
 def bulk_modulus_derivative(params: TersoffParams) -> dict:
     """B (GPa) and B′ = dB/dP at zero pressure from the exact E(V) of the cubic crystal."""
     import jax
@@ -274,6 +371,48 @@ def third_order_uniaxial_stress(c2_gpa, c3_gpa, direction, strains) -> np.ndarra
         f = np.eye(3) + eps * np.outer(n, n)
         out.append(float(n @ (f @ s_t @ f.T) @ n) / (1.0 + eps))
     return np.array(out)
+
+
+def load_nonlinear_reference(path) -> dict:
+    """The scored entries of a nonlinear reference YAML (config/reference/silicon_nonlinear_experiment.yaml):
+    {C111 … C456, B_prime: {value, weight, scale}} from its constants and its `score` block, plus
+    "sign_tolerance_GPa" and "experiment" (the whole file) under keys starting with "_"."""
+    import yaml
+
+    from msdem.errors import InputError
+
+    try:
+        data = yaml.safe_load(open(path))
+        exp, score = data["constants_GPa"], data["score"]
+        out = {k: {"value": float(exp[k]), "weight": float(score["weight"]), "scale": float(score["scale_GPa"])}
+               for k in TOEC_KEYS}
+        out["B_prime"] = {"value": float(data["B_prime"]), "weight": float(score["B_prime"]["weight"]),
+                          "scale": float(score["B_prime"]["scale"])}
+        sign_tol = float(score["sign_tolerance_GPa"])
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the nonlinear reference ({exc})") from exc
+    except (yaml.YAMLError, KeyError, TypeError, ValueError) as exc:
+        raise InputError(f"{path}: not a nonlinear reference (constants_GPa C111..C456, B_prime and a score block "
+                         f"with weight, scale_GPa, B_prime.scale/weight, sign_tolerance_GPa expected; {exc!r})") from exc
+    if any(r["scale"] <= 0 or r["weight"] < 0 for r in out.values()):
+        raise InputError(f"{path}: score scales must be > 0 and weights >= 0")
+    return {"entries": out, "sign_tolerance_GPa": sign_tol, "experiment": data}
+
+
+def nonlinear_verdict(props: dict, reference: dict) -> list[str]:
+    """Why a set's nonlinearity is rejected (empty: accepted): β₁₀₀ <= 0 (compressive [100] waves spread
+    where silicon's steepen), or a third-order constant of the opposite sign to the reference's, farther
+    from it than the reference's sign tolerance. `reference` as `load_nonlinear_reference` returns it."""
+    reasons = []
+    if not props["beta_100"] > 0.0:
+        reasons.append(f"beta_100 = {props['beta_100']:.3g} <= 0: compressive [100] waves spread instead of steepening")
+    tol = reference["sign_tolerance_GPa"]
+    for k in TOEC_KEYS:
+        ref = reference["entries"][k]["value"]
+        if np.sign(props[k]) != np.sign(ref) and abs(props[k] - ref) > tol:
+            reasons.append(f"{k} = {props[k]:.0f} GPa has the opposite sign to the reference {ref:.0f} GPa "
+                           f"(more than {tol:.0f} GPa from it)")
+    return reasons
 
 
 def compare_with_experiment(props: dict, experiment: dict) -> dict:

@@ -18,3 +18,20 @@ B_prime: 4.2
 # the experimental C11 (McSkimin's room-temperature value) that the issue's beta_100 = -(3 C11 + C111)/C11
 # = +1.98 uses
 C11_GPa: 165.6
+# How the fit's held-out score (msdem/fit/heldout.py, fit.manifold.nonlinear_reference) and the stability
+# screen (msdem/stability/transferability.py) use these numbers: each entry counts weight·(calc − value)/scale
+# in the same weighted RMS as the polytype, surface and vacancy entries of silicon_transferability.yaml
+# (weight 1 each there). Scales are absolute, not |value|: the small constants C123, C144 and C456 are
+# differences of large terms, and a relative error of C144 = 12 GPa would weigh 70 times one of C111.
+#   third-order constants: scale 100 GPa (the RMS deviation from experiment the project accepts)
+#   B': scale 0.42 (10 %)
+# The weights are chosen so that the six constants and B' together weigh as much as the seven polytype,
+# surface and vacancy entries (7 entries of weight 1: the seven nonlinear entries get weight 1 too).
+# sign_tolerance_GPa: a constant "contradicts experiment in sign" when its sign is the opposite and it
+# lies farther than this from the experimental value (the screen rejects such a set, and one with
+# beta_100 <= 0, whose compressive [100] waves spread where silicon's steepen).
+score:
+  scale_GPa: 100.0
+  weight: 1.0
+  B_prime: {scale: 0.42, weight: 1.0}
+  sign_tolerance_GPa: 60.0

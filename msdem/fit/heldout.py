@@ -7,7 +7,11 @@ Properties the seven targets never see (config/reference/silicon_transferability
     gamma_100, gamma_111                 unrelaxed bulk-terminated surface energies, J/m²
     E_vac                                relaxed vacancy formation energy (216-atom cube), eV
 
-H = Σ_k (w_k (calc_k − ref_k)/ref_k)² / Σ_k w_k² over the references with weight > 0 (the Γ optical
+With a nonlinear reference (fit.manifold.nonlinear_reference) the six relaxed third-order constants
+C111 … C456 and B′ at a* join them (msdem.nonlinear.elastic_constants_fast, the gradient by central
+differences in the parameters), each with an absolute scale instead of |ref|.
+
+H = Σ_k (w_k (calc_k − ref_k)/s_k)² / Σ_k w_k² over the references with weight > 0 (the Γ optical
 phonon is not among them: for this functional form the targets C44⁰ and C44 fix it, so it cannot
 change along the exact-fit family). sqrt(H) is the transferability score of
 msdem.stability.transferability for the same entries.
@@ -67,13 +71,59 @@ def energy_and_grad(p: np.ndarray, pos, cell, pbc=(True, True, True)):
     return float(e), np.asarray(g)
 
 
-class HeldOut:
-    """H(params) and dH/dp; `reference` as msdem.stability.transferability.load_reference returns it."""
+def score_entries(reference: dict, nonlinear: dict | None = None) -> dict:
+    """Every scored entry, {key: {value, weight, scale}}: the held-out references with weight > 0
+    (scale |value|: relative errors) and the nonlinear entries with weight > 0 (`nonlinear`: the
+    "entries" of msdem.nonlinear.load_nonlinear_reference; absolute scales)."""
+    out = {k: {**reference[k], "scale": abs(reference[k]["value"])} for k in HELDOUT_KEYS
+           if k in reference and reference[k]["weight"] > 0}
+    out.update({k: r for k, r in (nonlinear or {}).items() if r["weight"] > 0})
+    return out
 
-    def __init__(self, reference: dict, a_star_A: float, vacancy_cells: int = 3):
+
+def weighted_score(calc: dict, entries: dict) -> float:
+    """sqrt(Σ (w (calc − value)/scale)² / Σ w²) over `entries` (score_entries): the held-out score of
+    the walks, the trade-off front and the stability screen."""
+    wsum = sum(r["weight"] ** 2 for r in entries.values())
+    return float(np.sqrt(sum((r["weight"] * (calc[k] - r["value"]) / r["scale"]) ** 2
+                             for k, r in entries.items()) / wsum))
+
+
+def nonlinear_and_grad(params, a_star_A: float, keys, rel_step: float = 1e-4) -> tuple[dict, dict]:
+    """({key: value}, {key: d value/dp (14,)}) of the relaxed third-order constants and B′ at a*
+    (msdem.nonlinear.elastic_constants_fast), the gradient by central differences in each of the
+    free parameters (FREE_DEFAULT; relative step `rel_step`: the constants' round-off, ~4e-7 GPa, over
+    1e-4 of a parameter leaves ~1e-5 of the derivative, the O(step²) truncation less): 23 evaluations,
+    about 0.1 s."""
+    from msdem.nonlinear import elastic_constants_fast
+    from msdem.tersoff.params import FREE_DEFAULT, LAMMPS_FIELDS
+
+    calc = elastic_constants_fast(params, a_star_A)
+    grad = {k: np.zeros(len(LAMMPS_FIELDS)) for k in keys}
+    x0 = params.vector(FREE_DEFAULT)
+    for i, name in enumerate(FREE_DEFAULT):
+        h = rel_step * max(abs(x0[i]), 1e-3)
+        up, down = x0.copy(), x0.copy()
+        up[i] += h
+        down[i] -= h
+        cu = elastic_constants_fast(params.with_vector(up, FREE_DEFAULT), a_star_A)
+        cd = elastic_constants_fast(params.with_vector(down, FREE_DEFAULT), a_star_A)
+        for k in keys:
+            grad[k][LAMMPS_FIELDS.index(name)] = (cu[k] - cd[k]) / (2.0 * h)
+    return {k: calc[k] for k in keys}, grad
+
+
+class HeldOut:
+    """H(params) and dH/dp; `reference` as msdem.stability.transferability.load_reference returns it,
+    `nonlinear` as msdem.nonlinear.load_nonlinear_reference returns it (None: polytypes, surfaces and the
+    vacancy only). Each entry counts w·(calc − ref)/scale, scale = |ref| unless the entry names one."""
+
+    def __init__(self, reference: dict, a_star_A: float, vacancy_cells: int = 3, nonlinear: dict | None = None):
         self.ref = {k: reference[k] for k in HELDOUT_KEYS if k in reference and reference[k]["weight"] > 0}
         if not self.ref:
             raise ValueError("no held-out reference with weight > 0")
+        self.nonlinear = {k: r for k, r in (nonlinear or {}).items() if r["weight"] > 0}
+        self.entries = score_entries(reference, nonlinear)
         self.a = float(a_star_A)
         self.vacancy_cells = vacancy_cells
 
@@ -172,12 +222,17 @@ class HeldOut:
         n = len(geo["perfect"][0])
         calc["E_vac"] = ev - (n - 1) / n * ep
         grad["E_vac"] = gv - (n - 1) / n * gp
-        wsum = sum(r["weight"] ** 2 for r in self.ref.values())
+        if self.nonlinear:
+            c3, g3 = nonlinear_and_grad(params, self.a, tuple(self.nonlinear))
+            calc.update(c3)
+            grad.update(g3)
+        entries = self.entries
+        wsum = sum(r["weight"] ** 2 for r in entries.values())
         h, dh = 0.0, np.zeros_like(p)
-        for k, r in self.ref.items():
-            rel = (calc[k] - r["value"]) / abs(r["value"])
+        for k, r in entries.items():
+            rel = (calc[k] - r["value"]) / r["scale"]
             h += r["weight"] ** 2 * rel * rel / wsum
-            dh += 2.0 * r["weight"] ** 2 * rel / abs(r["value"]) * grad[k] / wsum
+            dh += 2.0 * r["weight"] ** 2 * rel / r["scale"] * grad[k] / wsum
         return float(h), dh, calc, state
 
     def screen_view(self, params, calc: dict) -> dict:
@@ -193,7 +248,9 @@ class HeldOut:
         return {**calc, "dE_beta_tin": float(tr.beta_tin(params)["E_eV_atom"] - e_d)}
 
     def score(self, calc: dict) -> float:
-        """sqrt(H) from a {key: calc} table (the transferability score over the same entries)."""
-        wsum = sum(r["weight"] ** 2 for r in self.ref.values())
-        return float(np.sqrt(sum((r["weight"] * (calc[k] - r["value"]) / abs(r["value"])) ** 2
-                                 for k, r in self.ref.items()) / wsum))
+        """sqrt(H) from a {key: calc} table (every scored entry)."""
+        return weighted_score(calc, self.entries)
+
+    def polytype_score(self, calc: dict) -> float:
+        """The score over the polytypes, surfaces and the vacancy alone (without the nonlinear entries)."""
+        return weighted_score(calc, score_entries(self.ref))

@@ -28,7 +28,6 @@ import time
 
 import numpy as np
 
-from msdem.fit.heldout import HELDOUT_KEYS
 from msdem.fit.loss import PROPERTY_KEYS7, RESIDUAL_KEYS
 
 log = logging.getLogger(__name__)
@@ -117,7 +116,8 @@ def hold_a0(loss, cons, u, tol: float = 1e-12, max_iter: int = 20):
 def _point(loss, cons, heldout, w, u, h, calc, state, **extra) -> dict:
     rep = loss.report(u)
     return {"weight": float(w), "target_rms_rel": rep["rms_rel_error"], "H": float(h),
-            "heldout_score": heldout_score(calc, heldout.ref), "calc": {k: float(v) for k, v in calc.items()},
+            "heldout_score": heldout.score(calc), "polytype_score": heldout.polytype_score(calc),
+            "calc": {k: float(v) for k, v in calc.items()},
             "rel_errors": rep["rel_errors"], "dE_da_eV_A": cons.grad_a(u),
             "params": loss.params_of_u(u), "u": np.asarray(u, float), "state": state, **extra}
 
@@ -171,7 +171,8 @@ def pareto_front(loss, heldout, u0, weights, *, max_iter: int, grad_weight: floa
 
 
 # ---- the independent recomputation ------------------------------------------------------------
-def independent_record(params, targets: dict, reference: dict, fd_step: float = 1e-3) -> dict:
+def independent_record(params, targets: dict, reference: dict, fd_step: float = 1e-3,
+                       nonlinear: dict | None = None) -> dict:
     """Target RMS and held-out properties of one set on the path of the screen (no JAX): the seven
     targets at a* by central differences of the numba kernel (eq. 16, Richardson-extrapolated), the held-out quantities at the
     set's own a0 (global volume scans, relaxed vacancy), the score as msdem.stability.transferability."""
@@ -196,17 +197,21 @@ def independent_record(params, targets: dict, reference: dict, fd_step: float = 
     for miller in ("100", "111"):
         calc[f"gamma_{miller}"] = tr.surface_energy(params, a0, miller)["gamma_J_m2"]
     calc["E_vac"] = tr.vacancy_formation(params, a0)["E_vac_eV"]
+    if nonlinear:  # at the set's own a0 (the front holds a0 = a*), by the same differences of the numba stress
+        from msdem.nonlinear import elastic_constants_fast
+
+        c3 = elastic_constants_fast(params, a0)
+        calc.update({k: c3[k] for k in nonlinear})
     return {"target_rms_rel": float(np.sqrt(np.mean(np.square(list(rel.values()))))), "rel_errors": rel,
-            "a0_A": a0, "calc": calc, "heldout_score": heldout_score(calc, reference),
+            "a0_A": a0, "calc": calc, "heldout_score": heldout_score(calc, reference, nonlinear),
             "beta_tin_c_over_a": bt["c_over_a"]}
 
 
-def heldout_score(calc: dict, reference: dict) -> float:
-    """Weighted RMS relative error over the held-out entries with weight > 0 (the screen's score)."""
-    used = [k for k in HELDOUT_KEYS if k in reference and reference[k]["weight"] > 0]
-    w = np.array([reference[k]["weight"] for k in used])
-    r = np.array([(calc[k] - reference[k]["value"]) / reference[k]["value"] for k in used])
-    return float(np.sqrt(np.sum((w * r) ** 2) / np.sum(w**2)))
+def heldout_score(calc: dict, reference: dict, nonlinear: dict | None = None) -> float:
+    """The screen's score of `calc` (msdem.fit.heldout.weighted_score over the held-out and nonlinear entries)."""
+    from msdem.fit.heldout import score_entries, weighted_score
+
+    return weighted_score(calc, score_entries(reference, nonlinear))
 
 
 # ---- what a front must satisfy, and where it crosses a set ------------------------------------
@@ -279,7 +284,9 @@ PUBLISHED = ("paper", "Si(B)", "Si(C)")
 #: starts (energy error ≲ N fmax²/k ~ 1e-7 eV), distinct configurations ≳1e-3 eV apart: 1e-5 eV; target
 #: RMS: Richardson-extrapolated eq. 16 (h = 2e-3, 1e-3): O(h⁴) ~ 1e-10, round-off ~ 4 ε|E| / (h² E″) ~ 3e-10
 INDEPENDENT_TOL = {"dE_sc": 1e-6, "dE_beta_tin": 1e-6, "dE_bcc": 1e-6, "dE_fcc": 1e-6, "gamma_100": 1e-6,
-                   "gamma_111": 1e-6, "E_vac": 1e-5, "target_rms_rel": 1e-8}
+                   "gamma_111": 1e-6, "E_vac": 1e-5, "target_rms_rel": 1e-8,
+                   # the nonlinear entries (GPa; B′ 1): differences at the set's own a0 against a* (equal to 1e-12 Å)
+                   **{k: 1e-3 for k in ("C111", "C112", "C123", "C144", "C155", "C456")}, "B_prime": 1e-5}
 
 
 def load_candidates(list_path, nc_path) -> list[dict]:
@@ -327,7 +334,7 @@ def run_pareto(targets: dict, config: dict, fit_json: dict, candidates: list, ou
     from msdem.fit.heldout import HeldOut
     from msdem.fit.loss import LossFunction
     from msdem.fit.multistart import _single_threaded_blas
-    from msdem.fit.run import fit_settings, loss_spec
+    from msdem.fit.run import fit_settings, loss_spec, nonlinear_entries
     from msdem.io_utils import atomic_write_json
     from msdem.stability import params_dict
     from msdem.stability.transferability import load_reference
@@ -345,14 +352,15 @@ def run_pareto(targets: dict, config: dict, fit_json: dict, candidates: list, ou
         return out
     weights = front_weights(settings["points"], settings["weight_max"], settings["weight_min"])
     ref = load_reference(fit["manifold"]["reference"])
+    nonlinear = nonlinear_entries(fit)
     loss = LossFunction(**loss_spec(targets["values"], fit))
-    ho = HeldOut(ref, loss.a_star)
+    ho = HeldOut(ref, loss.a_star, nonlinear=nonlinear)
     with _single_threaded_blas():
         front = pareto_front(loss, ho, loss.u_of_params(start["params"]), weights, max_iter=settings["max_iter"])
     t_front = time.perf_counter() - t0
     rows, diffs = [], {}
     for p in front:
-        ind = independent_record(p["params"], targets["values"], ref)
+        ind = independent_record(p["params"], targets["values"], ref, nonlinear=nonlinear)
         d = independent_differences(p, ind)
         for k, v in d.items():
             diffs[k] = max(diffs.get(k, 0.0), v)

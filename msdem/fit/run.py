@@ -38,6 +38,14 @@ def fit_settings(config: dict) -> dict:
     return fit
 
 
+def nonlinear_entries(fit: dict) -> dict | None:
+    """The scored nonlinear entries of fit.manifold.nonlinear_reference (None when it is empty)."""
+    from msdem.nonlinear import load_nonlinear_reference
+
+    path = fit["manifold"]["nonlinear_reference"]
+    return load_nonlinear_reference(path)["entries"] if path else None
+
+
 def loss_spec(targets_values: dict, fit: dict) -> dict:
     """LossFunction keyword arguments (picklable, for worker processes)."""
     fixed = {k: float(v) for k, v in fit["fixed"].items()}  # gamma among them: held when beta is fitted
@@ -123,7 +131,8 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_f
             from msdem.fit.heldout import HeldOut
             from msdem.stability.transferability import load_reference
 
-            HeldOut(load_reference(fit["manifold"]["reference"]), loss.a_star).evaluate(PAPER_TABLE2)
+            HeldOut(load_reference(fit["manifold"]["reference"]), loss.a_star,
+                    nonlinear=nonlinear_entries(fit)).evaluate(PAPER_TABLE2)
 
     # one pool of workers for the starts and the walks (spawned once: the walks reuse the starts'
     # imports and traced loss, msdem.fit.multistart.worker_loss)
@@ -245,7 +254,7 @@ def run_fit_extras(targets: dict, config: dict, fitdir) -> dict:
     return extras
 
 
-def _walk(spec: dict, reference: str, u0, max_iter: int) -> dict:
+def _walk(spec: dict, reference: str, nonlinear: dict | None, u0, max_iter: int) -> dict:
     """One manifold walk (a worker process): the JSON-able summary and the end point."""
     import os
 
@@ -256,9 +265,11 @@ def _walk(spec: dict, reference: str, u0, max_iter: int) -> dict:
     from msdem.stability.transferability import load_reference
 
     loss = worker_loss(spec)
-    ho = HeldOut(load_reference(reference), loss.a_star)
+    ho = HeldOut(load_reference(reference), loss.a_star, nonlinear=nonlinear)
     with _single_threaded_blas():
         res = manifold_descent(loss, ho, np.asarray(u0, float), max_iter=max_iter)
+    res["polytype_score"] = ho.polytype_score(res["calc"])
+    res["polytype_score_start"] = ho.polytype_score(res["path"][0]["calc"])
     res["loss"] = float(loss.value(res["u"]))
     res["u"] = np.asarray(res["u"]).tolist()
     return res
@@ -272,7 +283,7 @@ def _second_stage(spec: dict, fit: dict, loss: LossFunction, kept: list, pool=No
     m = fit["manifold"]
     exact = [c for c in kept if c["loss"] < fit["exact_below"]][: m["candidates"]]
     t0 = time.perf_counter()
-    args = [(spec, m["reference"], np.asarray(c["u"]).tolist(), m["max_iter"]) for c in exact]
+    args = [(spec, m["reference"], nonlinear_entries(fit), np.asarray(c["u"]).tolist(), m["max_iter"]) for c in exact]
     futures = [pool.submit(_walk, *a) for a in args] if pool is not None and len(exact) > 1 else None
     if beside is not None:
         beside()
@@ -283,10 +294,12 @@ def _second_stage(spec: dict, fit: dict, loss: LossFunction, kept: list, pool=No
     walks, walked = [], []
     for c, r in zip(exact, results):
         h0 = r["path"][0]["screen_score"]
-        log.info("second stage from start %d: held-out score %.3f -> %.3f (the screen's; best at step %d) in %d steps "
-                 "(%d evaluations, %.0f s), loss %.2e", c["start"], h0, r["score"], r["best_iter"], len(r["path"]) - 1,
+        log.info("second stage from start %d: held-out score %.3f -> %.3f (the screen's; best at step %d; polytypes, "
+                 "surfaces, vacancy alone %.3f -> %.3f) in %d steps (%d evaluations, %.0f s), loss %.2e", c["start"], h0,
+                 r["score"], r["best_iter"], r["polytype_score_start"], r["polytype_score"], len(r["path"]) - 1,
                  r["evaluations"], r["wall_s"], r["loss"])
         walks.append({"start": c["start"], "score_start": h0, "score": r["score"], "H": r["H"], "calc": r["calc"],
+                      "polytype_score_start": r["polytype_score_start"], "polytype_score": r["polytype_score"],
                       "best_step": r["best_iter"], "walk_score_end": r["walk_score"],
                       "loss": r["loss"], "max_residual": r["max_residual"], "steps": len(r["path"]) - 1,
                       "evaluations": r["evaluations"], "family_dimension": r["family_dimension"],
@@ -311,15 +324,18 @@ def comparison_sets() -> dict:
 
 def _heldout_comparison(loss: LossFunction, fit: dict, walked: dict, walks) -> dict:
     """Target RMS (seven properties at a*) and held-out score (numba relaxations at each set's own
-    a0, msdem.stability.transferability) of the published sets and the walked candidates: the
-    points of the trade-off figure (msdem/report/fit_transfer.py)."""
+    a0, msdem.stability.transferability; the nonlinear entries at that a0 too) of the published sets and
+    the walked candidates, with the polytype-only score and the nonlinear constants beside it: the points
+    of the trade-off figure (msdem/report/fit_transfer.py) and the report's nonlinear table."""
+    from msdem.fit.heldout import score_entries, weighted_score
+    from msdem.nonlinear import TOEC_KEYS, elastic_constants_fast
     from msdem.properties import diamond_properties, equilibrium_lattice_constant
-    from msdem.fit.heldout import HELDOUT_KEYS
     from msdem.stability import transferability as tr
 
     if fit["manifold"]["candidates"] <= 0:
         return {}
     ref = tr.load_reference(fit["manifold"]["reference"])
+    nl_entries = nonlinear_entries(fit) or {}
     sets = {**comparison_sets(), **walked}  # walked: name -> parameters of the candidates of the second stage
     out = {}
     for name, p in sets.items():
@@ -336,11 +352,12 @@ def _heldout_comparison(loss: LossFunction, fit: dict, walked: dict, walks) -> d
         calc["gamma_100"] = tr.surface_energy(p, a0, "100")["gamma_J_m2"]
         calc["gamma_111"] = tr.surface_energy(p, a0, "111")["gamma_J_m2"]
         calc["E_vac"] = tr.vacancy_formation(p, a0)["E_vac_eV"]
-        used = [k for k in HELDOUT_KEYS if k in ref and ref[k]["weight"] > 0]
-        w = np.array([ref[k]["weight"] for k in used])
-        r = np.array([(calc[k] - ref[k]["value"]) / ref[k]["value"] for k in used])
+        nonlinear = elastic_constants_fast(p, a0)
+        calc.update({k: nonlinear[k] for k in nl_entries})
         out[name] = {"target_rms_rel": float(np.sqrt(np.mean(np.square(rel)))), "a0_A": a0,
-                     "heldout_score": float(np.sqrt(np.sum((w * r) ** 2) / np.sum(w**2))), "calc": calc,
+                     "heldout_score": weighted_score(calc, score_entries(ref, nl_entries)),
+                     "polytype_score": weighted_score(calc, score_entries(ref)), "calc": calc,
+                     "nonlinear": {k: nonlinear[k] for k in (*TOEC_KEYS, "B_prime", "beta_100")},
                      "beta_tin_c_over_a": s["beta_tin"]["c_over_a"]}
     for w in walks:
         out[f"start{w['start']}"] = {"target_rms_rel": 0.0, "heldout_score": w["score_start"], "walk_start": True}

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from msdem.io_utils import atomic_savefig
 
 KEYS = ("dE_sc", "dE_beta_tin", "dE_bcc", "dE_fcc", "gamma_100", "gamma_111", "E_vac")
@@ -50,9 +52,43 @@ def fit_transfer_section(fit: dict, outdir, pareto: dict | None = None) -> str:
         ln.append(f"- the best walked exact fit scores {best_walk:.3f}, {verdict} the best published set "
                   f"({best_pub}, {published[best_pub]:.3f}, which misses the targets by "
                   f"{100 * comp[best_pub]['target_rms_rel']:.1f} % RMS)")
+    ln += nonlinear_lines(fit, comp)
     if front:
         ln += pareto_lines(pareto, comp)
     return "\n".join(ln) + "\n"
+
+
+def nonlinear_lines(fit: dict, comp: dict) -> list[str]:
+    """The relaxed third-order constants, B′ and β₁₀₀ of every set against experiment (the fit's
+    nonlinear reference), with each set's RMS deviation and the screen's verdict on its nonlinearity."""
+    from msdem.nonlinear import TOEC_KEYS, load_nonlinear_reference, nonlinear_verdict
+
+    path = ((fit.get("manifold") or {}).get("settings") or {}).get("nonlinear_reference")
+    sets = {n: c["nonlinear"] for n, c in comp.items() if c.get("nonlinear")}
+    if not path or not sets:
+        return []
+    ref = load_nonlinear_reference(path)
+    exp = ref["experiment"]
+    ln = ["", "### Third-order elasticity of the sets (relaxed, at each set's own a0; GPa)", "",
+          f"Against experiment ({exp['source']}, {exp.get('temperature_K', '?')} K; adiabatic, Brugger): no DFT "
+          "nonlinear record exists yet (issue 29 item 1), so experiment is the only reference. Each set's constants by "
+          "central differences of the exact stress along the relaxation path (msdem.nonlinear.elastic_constants_fast, "
+          "held to the exact JAX derivatives by tests/properties/test_nonlinear.py). β₁₀₀ = −(3C11 + C111)/C11 > 0: "
+          "compressive [100] waves steepen into shocks.", "",
+          "| set | " + " | ".join(TOEC_KEYS) + " | B′ | β₁₀₀ | RMS vs exp. | polytype score | held-out score | verdict |",
+          "|---|" + "---|" * (len(TOEC_KEYS) + 7)]
+    e = exp["constants_GPa"]
+    beta_exp = -(3.0 * exp["C11_GPa"] + e["C111"]) / exp["C11_GPa"]
+    ln.append("| experiment | " + " | ".join(f"{e[k]:.0f}" for k in TOEC_KEYS) + f" | {exp['B_prime']:.2f} | "
+              f"{beta_exp:.2f} | – | – | – | – |")
+    for name, c in sets.items():
+        rms = float(np.sqrt(np.mean([(c[k] - e[k]) ** 2 for k in TOEC_KEYS])))
+        reasons = nonlinear_verdict(c, ref)
+        verdict = "; ".join(r.split(":")[0] for r in reasons) if reasons else "agrees in sign"
+        ln.append(f"| {name} | " + " | ".join(f"{c[k]:.0f}" for k in TOEC_KEYS) + f" | {c['B_prime']:.2f} | "
+                  f"{c['beta_100']:.2f} | {rms:.0f} | {comp[name].get('polytype_score', float('nan')):.3f} | "
+                  f"{comp[name]['heldout_score']:.3f} | {verdict} |")
+    return ln
 
 
 def pareto_lines(pareto: dict, comp: dict) -> list[str]:

@@ -281,6 +281,7 @@ properties:
           candidates: {type: integer, minimum: 0, default: 2, description: "exact candidates walked, one process each (0: no second stage); the walked sets come first in candidates.json, by held-out score"}
           max_iter: {type: integer, minimum: 1, default: 60, description: "accepted steps per walk at most (measured: the default run's best walk went from held-out score 4.17 to 0.312 in 60 steps, and to 0.309 in 250)"}
           reference: {type: string, default: config/reference/silicon_transferability.yaml, description: "the held-out references (their weights): of the walks and of the stability screen's transferability score"}
+          nonlinear_reference: {type: string, default: config/reference/silicon_nonlinear_experiment.yaml, description: "the third-order constants and B' the walks, the trade-off front and the screen score beside the held-out references (its score block: weights, scales, the sign tolerance; msdem/nonlinear.py load_nonlinear_reference); empty: not scored"}
       pareto:
         type: object
         additionalProperties: false

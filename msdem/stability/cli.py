@@ -110,12 +110,17 @@ def cmd_transferability(args) -> int:
     from msdem.stability.transferability import load_reference, transferability
 
     load_reference(args.reference)  # a bad reference file is the user's error: exit 2 before any work
+    if args.nonlinear_reference:
+        from msdem.nonlinear import load_nonlinear_reference
+
+        load_nonlinear_reference(args.nonlinear_reference)
     params, name, stub = _read_candidate(args)
     if stub is not None:
         stub.update(kind="transferability", score="inf")
         return _write(args, stub)
     return _write(args, transferability(params, args.reference, name=name, potential=args.potential,
-                                        require_positive_vacancy=not args.allow_negative_vacancy))
+                                        require_positive_vacancy=not args.allow_negative_vacancy,
+                                        nonlinear_reference=args.nonlinear_reference or None))
 
 
 def cmd_select(args) -> int:
@@ -230,6 +235,8 @@ def register(sub) -> None:
     p = sub.add_parser("transferability", help="unfitted properties against DFT-LDA references, score")
     common(p)
     add_setting(p, "--reference", "fit.manifold.reference", help="reference YAML")
+    add_setting(p, "--nonlinear-reference", "fit.manifold.nonlinear_reference",
+                help="third-order constants and B' YAML, scored beside the reference ('': not scored)")
     p.add_argument("--allow-negative-vacancy", action="store_true",
                    help="make E_vac <= 0 a warning (default: it rejects the set)")
     p.set_defaults(func=cmd_transferability)

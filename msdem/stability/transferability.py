@@ -60,6 +60,13 @@ PROPERTIES = {
     "E_vac": ("eV", "vacancy formation energy, relaxed"),
     "nu_gamma_optical": ("THz", "Γ optical phonon"),
 }
+#: the nonlinear entries the screen scores with a nonlinear reference (msdem.nonlinear, GPa; B′ 1)
+NONLINEAR_PROPERTIES = {
+    "C111": ("GPa", "third-order constant C111, relaxed"), "C112": ("GPa", "third-order constant C112, relaxed"),
+    "C123": ("GPa", "third-order constant C123, relaxed"), "C144": ("GPa", "third-order constant C144, relaxed"),
+    "C155": ("GPa", "third-order constant C155, relaxed"), "C456": ("GPa", "third-order constant C456, relaxed"),
+    "B_prime": ("1", "pressure derivative of the bulk modulus"),
+}
 STRUCTURE_NAMES = {"sc": "simple cubic", "beta_tin": "β-tin", "bcc": "bcc", "fcc": "fcc"}
 
 _CUBIC_SITES = {
@@ -262,8 +269,10 @@ def vacancy_formation(params, a0: float, n_cells: int = 3, noise_A: float = 0.02
 
 # ---- the record -----------------------------------------------------------------------------
 def transferability(params, reference=None, name: str = "candidate", potential: str | None = None,
-                     require_positive_vacancy: bool = True) -> dict:
-    """The JSON record of `msdem transferability` (see the module docstring)."""
+                     require_positive_vacancy: bool = True, nonlinear_reference=None) -> dict:
+    """The JSON record of `msdem transferability` (see the module docstring). With `nonlinear_reference`
+    (a YAML path, fit.manifold.nonlinear_reference) the relaxed third-order constants and B′ join the
+    table and the score, and β₁₀₀ > 0 is a hard check (msdem.nonlinear.nonlinear_verdict)."""
     from msdem.stability.phonons import diamond_phonopy, gamma_optical_THz
 
     ref = load_reference(DEFAULT_REFERENCE if reference is None else reference)
@@ -272,6 +281,7 @@ def transferability(params, reference=None, name: str = "candidate", potential: 
         "kind": "transferability", "schema_version": SCHEMA_VERSION, "candidate": name,
         "potential": None if potential is None else str(potential), "params": params_dict(params),
         "reference_file": str(DEFAULT_REFERENCE if reference is None else reference),
+        "nonlinear_reference_file": None if not nonlinear_reference else str(nonlinear_reference),
         "require_positive_vacancy": require_positive_vacancy,
         "measured": {}, "checks": {}, "reasons": [], "warnings": [],
     }
@@ -302,6 +312,11 @@ def transferability(params, reference=None, name: str = "candidate", potential: 
         calc["E_vac"] = m["vacancy"]["E_vac_eV"]
         calc["nu_gamma_optical"] = gamma_optical_THz(diamond_phonopy(params, a0, supercell=2))
         m["gamma_optical_THz"] = calc["nu_gamma_optical"]
+        if nonlinear_reference:
+            from msdem.nonlinear import elastic_constants_fast
+
+            m["nonlinear"] = elastic_constants_fast(params, a0)
+            calc.update({k: m["nonlinear"][k] for k in NONLINEAR_PROPERTIES})
     except Exception as exc:  # noqa: BLE001 - a broken candidate must not stop the screen
         record.update(status=UNSTABLE, reasons=[f"transferability calculation failed: {type(exc).__name__}: {exc}"])
         record["score"] = "inf"
@@ -309,13 +324,22 @@ def transferability(params, reference=None, name: str = "candidate", potential: 
 
     # the table against the references, and the score
     rows, num, den = [], 0.0, 0.0
-    for key, (unit, what) in PROPERTIES.items():
-        r = ref.get(key)
+    nl_ref = None
+    if nonlinear_reference:
+        from msdem.nonlinear import load_nonlinear_reference
+
+        nl_ref = load_nonlinear_reference(nonlinear_reference)
+    scored = {**ref, **({k: {**r, "approximate": False, "source": nl_ref["experiment"].get("source"),
+                             "method": "experiment (room temperature)"} for k, r in nl_ref["entries"].items()}
+                        if nl_ref else {})}
+    for key, (unit, what) in {**PROPERTIES, **(NONLINEAR_PROPERTIES if nl_ref else {})}.items():
+        r = scored.get(key)
         value = calc.get(key)
         row = {"key": key, "description": what, "unit": unit, "calc": value}
         if r is not None:
-            rel = (value - r["value"]) / abs(r["value"]) if value is not None and math.isfinite(value) else float("inf")
-            row.update(ref=r["value"], rel_error=rel, approximate=r["approximate"], weight=r["weight"],
+            scale = r.get("scale", abs(r["value"]))
+            rel = (value - r["value"]) / scale if value is not None and math.isfinite(value) else float("inf")
+            row.update(ref=r["value"], rel_error=rel, scale=scale, approximate=r["approximate"], weight=r["weight"],
                        source=" ".join(str(r.get("source", "")).split()), method=r.get("method"))
             if r["weight"] > 0:
                 num += (r["weight"] * rel) ** 2
@@ -324,7 +348,19 @@ def transferability(params, reference=None, name: str = "candidate", potential: 
     score = math.sqrt(num / den) if den > 0 else float("nan")
     record["table"] = [{k: _clean(v) for k, v in row.items()} for row in rows]
     record["score"] = _clean(score)
-    record["score_rule"] = "weighted RMS of (calc - ref)/ref over the reference entries with weight > 0"
+    record["score_rule"] = ("weighted RMS of (calc - ref)/scale over the reference entries with weight > 0 (scale "
+                            "|ref|, or the nonlinear reference's absolute scale)")
+    if nl_ref:
+        from msdem.nonlinear import nonlinear_verdict
+
+        beta = m["nonlinear"]["beta_100"]
+        record["checks"]["beta_100_positive"] = check(
+            beta, 0.0, beta > 0.0, "[100] nonlinearity beta_100 = -(3 C11 + C111)/C11 > 0 (compressive waves steepen)")
+        # "contradicts both DFT and experiment in sign" (issue 29): no DFT nonlinear record exists yet, so
+        # disagreements with experiment alone are warnings, not rejections
+        for reason in nonlinear_verdict(m["nonlinear"], nl_ref):
+            if not reason.startswith("beta_100"):
+                record["warnings"].append(f"{reason} (experiment only: no DFT nonlinear reference to confirm it)")
 
     # hard checks
     low_key = min(("sc", "beta_tin", "bcc", "fcc"), key=lambda k: calc[f"dE_{k}"])

@@ -92,3 +92,65 @@ def test_heldout_score_weights_entries_as_the_transferability_score():
     den = sum(weights[k] ** 2 for k in ho.ref)
     assert ho.score(calc) == pytest.approx(np.sqrt(num / den), rel=1e-12)
     assert abs(ho.score(calc) - np.sqrt(sum(weights[k] * rel[k] ** 2 for k in ho.ref) / sum(weights[k] for k in ho.ref))) > 1e-4
+
+
+NONLINEAR_REFERENCE = "config/reference/silicon_nonlinear_experiment.yaml"
+# the set `snakemake --cores 2 all` selected before the nonlinear score (issue 29's "selected set today",
+# β₁₀₀ = −1.32): an exact fit whose [100] nonlinearity has the wrong sign
+SELECTED_BEFORE = dataclasses.replace(PAPER_TABLE2, A=19992.38267569468, B=32.122200855312975, lam1=4.374547202025277,
+                                      lam2=0.9941267491685903, lam3=1.4341701846256254, beta=0.0012300750417861732,
+                                      n=2.108566420700558, gamma=1.0, c=8.591529482005281, d=0.30173178397541955,
+                                      costheta0=-0.21290605887598016)
+
+
+def test_nonlinear_entries_join_the_heldout_error_with_their_gradient():
+    """With the nonlinear reference, the six relaxed third-order constants and B′ enter H with absolute
+    scales; their part of dH/dp (central differences of the fast path) matches differences of H."""
+    from msdem.nonlinear import elastic_constants_fast, load_nonlinear_reference
+
+    nl_ref = load_nonlinear_reference(NONLINEAR_REFERENCE)["entries"]
+    a0 = equilibrium_lattice_constant(PAPER_TABLE2)
+    plain, with_nl = HeldOut(REF, a0), HeldOut(REF, a0, nonlinear=nl_ref)
+    h0, g0, calc0, state = plain.evaluate(PAPER_TABLE2)
+    h, g, calc, state_nl = with_nl.evaluate(PAPER_TABLE2)
+    c3 = elastic_constants_fast(PAPER_TABLE2, a0)
+    for k in nl_ref:
+        assert calc[k] == pytest.approx(c3[k], abs=1e-9)
+    # H is the weighted mean over all 14 entries: the polytype part keeps its share
+    n_poly, n_all = len(plain.entries), len(with_nl.entries)
+    part = sum((r["weight"] * (calc[k] - r["value"]) / r["scale"]) ** 2 for k, r in nl_ref.items()) / n_all
+    assert h == pytest.approx(h0 * n_poly / n_all + part, rel=1e-12)
+    assert with_nl.polytype_score(calc) == pytest.approx(np.sqrt(h0), rel=1e-12)
+    for name, idx in (("lam2", 8), ("n", 6), ("costheta0", 5)):
+        x = getattr(PAPER_TABLE2, name)
+        d = 1e-3 * max(abs(x), 0.1)  # the constants' round-off (~4e-7 GPa) over smaller steps swamps 1e-4
+        hp = with_nl.evaluate(dataclasses.replace(PAPER_TABLE2, **{name: x + d}), state_nl)[0]
+        hm = with_nl.evaluate(dataclasses.replace(PAPER_TABLE2, **{name: x - d}), state_nl)[0]
+        assert g[idx] == pytest.approx((hp - hm) / (2 * d), rel=1e-4), name
+        assert abs(g[idx] - g0[idx] * n_poly / n_all) > 1e-3 * abs(g[idx])  # the nonlinear part is not nil
+
+
+def test_screen_rejects_the_wrong_nonlinearity():
+    """The screen with the nonlinear reference: β₁₀₀ <= 0 fails its hard check (the set selected before
+    the nonlinear score, β₁₀₀ = −1.32), the paper's set (β₁₀₀ = +2.63) passes it; a sign against experiment
+    alone is a warning (no DFT nonlinear record to confirm it). The table and the score carry the entries."""
+    from msdem.nonlinear import load_nonlinear_reference, nonlinear_verdict
+    from msdem.stability.transferability import transferability
+
+    wrong = transferability(SELECTED_BEFORE, name="before", nonlinear_reference=NONLINEAR_REFERENCE)
+    assert not wrong["checks"]["beta_100_positive"]["passed"]
+    assert wrong["checks"]["beta_100_positive"]["value"] == pytest.approx(-1.32, abs=0.01)
+    assert wrong["status"] == "failed" and any("beta_100_positive" in r for r in wrong["reasons"])
+    assert any(w.startswith("C123") for w in wrong["warnings"])  # +366 against −64
+    paper = transferability(PAPER_TABLE2, name="paper", nonlinear_reference=NONLINEAR_REFERENCE)
+    assert paper["checks"]["beta_100_positive"]["passed"]
+    assert any(w.startswith("C144") for w in paper["warnings"])  # −130 against +12: 142 GPa > 60
+    plain = transferability(PAPER_TABLE2, name="paper")
+    rows = {r["key"]: r for r in paper["table"]}
+    assert rows["C144"]["ref"] == 12 and rows["C144"]["scale"] == 100.0
+    assert paper["score"] != plain["score"] and "beta_100_positive" not in plain["checks"]
+    ref = load_nonlinear_reference(NONLINEAR_REFERENCE)
+    flipped = {"beta_100": 1.0, "C111": -825, "C112": -451, "C123": -64, "C144": -47, "C155": -310, "C456": -64}
+    assert nonlinear_verdict(flipped, ref) == []  # opposite sign but within 60 GPa of +12
+    flipped["C144"] = -49
+    assert len(nonlinear_verdict(flipped, ref)) == 1

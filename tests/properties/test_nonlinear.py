@@ -69,6 +69,23 @@ def test_third_order_constants_match_lammps(name):
         assert abs(unrelaxed[key] - ours[key]) < 1e-6 * abs(ours[key])
 
 
+@pytest.mark.parametrize("name", sorted(PUBLISHED))
+def test_fast_path_matches_the_exact_derivatives(name):
+    """The fit's fast path (differences of the exact numba stress along the relaxation path) against the
+    exact JAX derivatives: its O(h²) truncation at h = 2e-4 is ~1e-4 GPa (step-halving changes the
+    constants by less than 1e-3 GPa), so 0.01 GPa; the unrelaxed shear constants (Γ = 0) fail it."""
+    params = PUBLISHED[name]
+    exact = nl.elastic_constants(params, relaxed=True)
+    fast = nl.elastic_constants_fast(params, exact["a0"])
+    for key in ("C11", "C12", "C44", *nl.TOEC_KEYS):
+        assert abs(fast[key] - exact[key]) < 0.01, (name, key, fast[key], exact[key])
+    props = nl.nonlinear_properties(params)
+    assert fast["B_prime"] == pytest.approx(props["B_prime"], abs=1e-4)
+    assert fast["beta_100"] == pytest.approx(props["beta_100"], abs=1e-4)
+    wrong = nl.elastic_constants_fast(params, exact["a0"], relaxed=False)
+    assert max(abs(wrong[k] - exact[k]) for k in ("C144", "C155", "C456")) > 20.0
+
+
 def test_paper_set_values_and_the_bulk_modulus_derivative():
     """The paper's Table 2 set: Table 1's C11, C12, C44 (GPa); B′ from the equation of state equals the
     third-order identity B′ = −(C111 + 6 C112 + 2 C123)/(9B) (independent paths: E(V) and C_ijk)."""

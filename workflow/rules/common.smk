@@ -21,6 +21,9 @@ FIT_CHUNKS = config[
     "fit_chunks"
 ]  # e.g. --config fit_chunks=16 (the Slurm profile sets it)
 STAB = config["stability"]
+# the nonlinear reference of the walks, the front and the screen (fit.manifold.nonlinear_reference): an input
+# where it is set (a list, empty when it is not)
+NONLINEAR_REFERENCE = [config["fit"]["manifold"]["nonlinear_reference"]] if config["fit"]["manifold"]["nonlinear_reference"] else []
 SCENES = list(config["dem"]["scenes"])
 ENV = "../envs/msdem.yaml"
 

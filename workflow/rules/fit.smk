@@ -25,6 +25,7 @@ checkpoint fit:
         targets="results/targets/targets.json",
         config=STAGE_CONFIG["fit"],
         heldout_reference=config["fit"]["manifold"]["reference"],  # the walks' held-out references
+        nonlinear_reference=NONLINEAR_REFERENCE,
         blocks=(
             expand("results/fit/starts/block{chunk}.json", chunk=range(FIT_CHUNKS))
             if FIT_CHUNKS > 1
@@ -67,6 +68,7 @@ rule fit_extras:
         fit_json="results/fit/fit.json",
         candidate_list="results/fit/candidates/candidates.json",
         heldout_reference=config["fit"]["manifold"]["reference"],
+        nonlinear_reference=NONLINEAR_REFERENCE,
         order="results/properties/best.json",
     output:
         extras="results/fit/fit_extras.json",
@@ -96,6 +98,7 @@ rule fit_pareto:
         candidates="results/fit/candidates.nc",
         candidate_list="results/fit/candidates/candidates.json",
         heldout_reference=config["fit"]["manifold"]["reference"],
+        nonlinear_reference=NONLINEAR_REFERENCE,
     output:
         "results/fit/pareto.json",
     log:

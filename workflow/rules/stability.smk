@@ -50,6 +50,7 @@ rule transferability:
     input:
         potential=candidate_potential,
         reference=config["fit"]["manifold"]["reference"],  # the walks' held-out references: one file
+        nonlinear=NONLINEAR_REFERENCE,
     output:
         "results/stability/runs/{cand}.transfer.json",
     log:
@@ -60,7 +61,7 @@ rule transferability:
     threads: 1
     shell:
         "msdem transferability {input.potential} --name {wildcards.cand} --reference {input.reference} "
-        "--output {output} > {log} 2>&1 || (rc=$?; tail -n 1 {log} >&2; exit $rc)"
+        "--nonlinear-reference '{input.nonlinear}' --output {output} > {log} 2>&1 || (rc=$?; tail -n 1 {log} >&2; exit $rc)"
 
 
 rule stability_candidates:
