@@ -165,3 +165,26 @@ def test_stress_without_kinetic_term_fails_the_comparison(nvt_pair):
     comb = np.sqrt(wrong.error[:3] ** 2 + np.diag(e_l) ** 2)
     z = (wrong.mean[:3] - np.diag(s_l)) / comb
     assert np.all(np.abs(z) > Z_MAX), z
+
+
+def test_sample_stress_command_runs_the_thermal_sample(capsys):
+    """`msdem sample-stress --temperature` gives the ThermalSample of the same cell, settings and seed (bit for
+    bit), and refuses an 8-atom sample with the reason."""
+    import json
+
+    from msdem.cli import main
+
+    pot = "config/potentials/paper_table2.tersoff"
+    f = "1.01,0.004,0,0.004,1,-0.003,0,-0.003,1"
+    argv = ["sample-stress", pot, "--F", f, "--cells", "2", "--a", str(A_A), "--temperature", "300", "--ps", "2",
+            "--equilibration-ps", "0.5", "--seed", "9", "--json"]
+    assert main(argv) == 0
+    res = json.loads(capsys.readouterr().out)
+    settings = _settings(equilibration_steps=500, production_steps=2000)
+    _, cell = diamond_cell(A_A, 2, deformation=DEFORMATION)
+    direct = ThermalSample.new(PAPER_TABLE2, diamond_fractional(2), cell, settings, seed=9, sample_id=0).run()
+    assert np.array_equal(np.array(res["stress_GPa"]), direct.stress_GPa)
+    assert np.array_equal(np.array(res["stress_error_GPa"]), direct.stress_error_GPa)
+    assert res["atoms"] == 64 and res["temperature_K"] == direct.temperature_K
+    assert main(["sample-stress", pot, "--F", f, "--cells", "1", "--temperature", "300"]) == 2
+    assert "4 phonon wavevectors" in capsys.readouterr().err

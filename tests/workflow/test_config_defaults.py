@@ -189,6 +189,7 @@ NOT_MIRRORS = {
     ("sample-stress", "--cells"): "one standalone sample's size, not the DEM's dem.sample.cells",
     ("sample-stress", "--temperature"): "one sample's temperature (0 K), not the MD screen's stability.temperature",
     ("sample-stress", "--fmax"): "one standalone sample's tolerance, not the DEM's dem.sample.fmax_eV_A",
+    ("sample-stress", "--seed"): "one thermal sample's thermostat stream, not the DEM's dem.seed",
 }
 #: mirrors whose default is still None = "the config's value" (the command requires --config): not yet
 #: registered through add_setting (msdem/scenes/cli.py); the test holds them to exactly that
