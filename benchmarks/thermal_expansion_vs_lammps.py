@@ -2,7 +2,8 @@
 at zero pressure (fix nph + fix langevin: NPT; fix press/berendsen + fix langevin: zero mean pressure) of
 the same n x n x n sample, potential and temperature.
 
-    python benchmarks/thermal_expansion_vs_lammps.py [--cells 2] [--temperature 300] [--ps 50] [--lammps-ps 200] [--potential Si.tersoff]
+    python benchmarks/thermal_expansion_vs_lammps.py [--cells 2] [--temperature 300] [--ps 50] [--lammps-ps 200]
+        [--potential Si.tersoff]
 """
 
 import argparse
@@ -45,7 +46,8 @@ def main():
         if not args.json:
             print(f"n={n} at {args.temperature} K: ours a = {ours.a_A:.6f} +- {ours.a_error_A:.6f} A "
                   f"(static a0 {ours.a0_static_A:.6f}, K {ours.bulk_modulus_GPa:.1f} GPa, Newton {len(ours.history)} "
-                  f"steps: {[(round(a, 6), round(p, 4)) for a, p, _ in ours.history]}), {row['wall_s_ours']} s", flush=True)
+                  f"steps: {[(round(a, 6), round(p, 4)) for a, p, _ in ours.history]}), {row['wall_s_ours']} s",
+                  flush=True)
             print(f"  thermal expansion (a(T) - a0)/a0 = {(ours.a_A - ours.a0_static_A) / ours.a0_static_A:.3e}")
         for baro in args.barostats:
             t0 = time.time()

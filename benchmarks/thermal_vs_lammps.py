@@ -31,7 +31,7 @@ def main():
 
     from msdem.crystal import diamond_cell, diamond_fractional
     from msdem.lammps_runner import potentials_dir
-    from msdem.sample.thermal import ThermalSample, ThermalSettings, voigt_to_tensor, block_average
+    from msdem.sample.thermal import ThermalSample, ThermalSettings, block_average
     from msdem.sample.thermal_reference import lammps_nvt_stress
     from msdem.tersoff import PAPER_TABLE2, TersoffParams
     from msdem.units import EV_PER_A3_TO_GPA, KB_EV_PER_K
@@ -67,7 +67,8 @@ def main():
             z_nokin = (ours.stress_GPa + kin * np.eye(3) - s_l) / comb
             t_l_avg = block_average(rec_l[:, 6], max_blocks=20)
             row = {"cells": n, "atoms": len(pos), "thermostat": th, "lammps_seed": lseed, "ps": args.ps,
-                   "ours_GPa": ours.stress_GPa.round(5).tolist(), "ours_err_GPa": ours.stress_error_GPa.round(5).tolist(),
+                   "ours_GPa": ours.stress_GPa.round(5).tolist(),
+                   "ours_err_GPa": ours.stress_error_GPa.round(5).tolist(),
                    "lammps_GPa": s_l.round(5).tolist(), "lammps_err_GPa": e_l.round(5).tolist(),
                    "z": z.round(2).tolist(), "max_abs_z": float(np.abs(z).max()),
                    "max_abs_z_without_kinetic": float(np.abs(z_nokin).max()), "kinetic_term_GPa": kin,

@@ -11,7 +11,6 @@ step's error is the statistical error of p, δa/a = δp/(3K), reported.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

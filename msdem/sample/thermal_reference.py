@@ -46,7 +46,8 @@ def lammps_nvt_record(params: TersoffParams, positions_A, cell_A, *, temperature
                 {fix}
                 run {int(equilibration_steps)}
                 compute pt all pressure thermo_temp
-                fix rec all ave/time 1 1 {int(record_every)} c_pt[1] c_pt[2] c_pt[3] c_pt[4] c_pt[5] c_pt[6] c_thermo_temp c_thermo_pe file {out}
+                fix rec all ave/time 1 1 {int(record_every)} c_pt[1] c_pt[2] c_pt[3] c_pt[4] c_pt[5] c_pt[6] &
+                    c_thermo_temp c_thermo_pe file {out}
                 run {int(production_steps)}
                 unfix rec
                 """)
@@ -93,11 +94,13 @@ def lammps_npt_lattice_record(params: TersoffParams, *, cells: int, a_start_A: f
     t = float(temperature_K)
     damp = float(damping_fs) * 1e-3
     pdamp = float(pdamp_fs) * 1e-3
+    modulus_bar = float(bulk_modulus_GPa) / BAR_TO_GPA
     lang = f"fix lang all langevin {t!r} {t!r} {damp!r} {int(seed)} zero yes"
     fixes = {"nph-langevin": f"fix baro all nph iso 0.0 0.0 {pdamp!r}\n{lang}",
              "npt": f"fix baro all npt temp {t!r} {t!r} {damp!r} iso 0.0 0.0 {pdamp!r}",
-             "berendsen-langevin": f"change_box all ortho\nfix integ all nve\n{lang}\nfix baro all press/berendsen iso 0.0 0.0 {pdamp!r} "
-                                   f"modulus {float(bulk_modulus_GPa) / BAR_TO_GPA!r}"}[barostat]
+             "berendsen-langevin": f"change_box all ortho\nfix integ all nve\n{lang}\n"
+                                   f"fix baro all press/berendsen iso 0.0 0.0 {pdamp!r} modulus {modulus_bar!r}",
+             }[barostat]
     lmp = new_lammps()
     try:
         with tempfile.TemporaryDirectory(prefix="msdem_npt_") as tmp:
