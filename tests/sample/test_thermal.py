@@ -9,6 +9,8 @@ block-averaging error, which the model without its kinetic term fails.
 Every tolerance is a multiple of a block-averaging error measured in the same run.
 """
 
+import pickle
+
 import numpy as np
 import pytest
 
@@ -62,7 +64,7 @@ def test_normals_are_standard_and_counter_addressed():
 def test_save_restore_continues_bit_for_bit():
     smp = _sample(equilibration_steps=100, production_steps=400, record_every=1)
     smp.run()
-    saved = smp.state.copy()
+    saved = pickle.loads(pickle.dumps(smp.state))  # as a checkpoint file holds it
     first = smp.run()
     resumed = ThermalSample(PAPER_TABLE2, saved, smp.settings)
     second = resumed.run()
