@@ -1,0 +1,81 @@
+"""Isothermal C11, C12, C44 at T from thermal samples' stress-strain (msdem/sample/thermal.py) against the
+same from LAMMPS NVT (fix langevin) of the same cells, and the 0 K constants beside them (issue 31 item 3).
+
+At the zero-stress lattice parameter a(T) (msdem/sample/thermal_expansion.py), central differences of the
+time-averaged eq. 9 stress: sigma_xx(+-e) and sigma_yy(+-e) of D = I +- e e_x e_x^T give C11 and C12,
+sigma_xy of D = I +- (g/2)(e_x e_y^T + e_y e_x^T) gives C44 = d sigma_xy / d g.
+
+    python benchmarks/thermal_elastic_constants.py [--cells 2] [--temperature 300] [--strain 0.01] [--ps 50]
+"""
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cells", type=int, default=2)
+    ap.add_argument("--temperature", type=float, default=300.0)
+    ap.add_argument("--strain", type=float, default=0.01)
+    ap.add_argument("--ps", type=float, default=50.0, help="production per strained run (both codes), ps")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+
+    from msdem.crystal import diamond_cell, diamond_fractional
+    from msdem.properties import diamond_properties
+    from msdem.sample.thermal import ThermalSample, ThermalSettings
+    from msdem.sample.thermal_expansion import zero_stress_lattice
+    from msdem.sample.thermal_reference import lammps_nvt_stress
+    from msdem.tersoff import PAPER_TABLE2
+
+    params = PAPER_TABLE2
+    n, e = args.cells, args.strain
+    settings = ThermalSettings(temperature_K=args.temperature, dt_fs=1.0, damping_fs=100.0, equilibration_steps=5000,
+                               production_steps=int(args.ps * 1000), record_every=5, max_blocks=20, skin_A=1.0)
+    t0 = time.time()
+    lat = zero_stress_lattice(params, cells=n, settings=settings.replace(production_steps=30000), a_guess_A=5.43,
+                              seed=4, max_iterations=8, rel_tol=2e-5)
+    a = lat.a_A
+    sym = np.zeros((3, 3))
+    sym[0, 1] = sym[1, 0] = 0.5
+    strains = {"+xx": np.eye(3) + e * np.diag([1.0, 0, 0]), "-xx": np.eye(3) - e * np.diag([1.0, 0, 0]),
+               "+xy": np.eye(3) + e * sym, "-xy": np.eye(3) - e * sym}
+    stress = {}
+    for code in ("msdem", "lammps"):
+        for k, (name, d) in enumerate(strains.items()):
+            pos, cell = diamond_cell(a, n, deformation=d)
+            if code == "msdem":
+                out = ThermalSample.new(params, diamond_fractional(n), cell, settings, seed=21, sample_id=k).run()
+                stress[code, name] = (out.stress_GPa, out.stress_error_GPa)
+            else:
+                s, err, _, _ = lammps_nvt_stress(params, pos, cell, max_blocks=20, temperature_K=args.temperature,
+                                                 dt_fs=1.0, damping_fs=100.0, equilibration_steps=5000,
+                                                 production_steps=int(args.ps * 1000), record_every=5, seed=41 + k,
+                                                 thermostat="langevin")
+                stress[code, name] = (s, err)
+    result = {"cells": n, "T_K": args.temperature, "a_A": a, "strain": e, "ps": args.ps}
+    for code in ("msdem", "lammps"):
+        c = {}
+        for label, (name, i, j, scale) in {"C11": ("xx", 0, 0, 1.0), "C12": ("xx", 1, 1, 1.0),
+                                           "C44": ("xy", 0, 1, 1.0)}.items():
+            (sp, ep), (sm, em) = stress[code, "+" + name], stress[code, "-" + name]
+            c[label] = [float((sp[i, j] - sm[i, j]) / (2 * e) * scale), float(np.hypot(ep[i, j], em[i, j]) / (2 * e))]
+        result[code] = c
+    zero = diamond_properties(params)
+    result["0K"] = {k: float(zero[k]) for k in ("C11", "C12", "C44")}
+    result["wall_s"] = round(time.time() - t0, 1)
+    if args.json:
+        print(json.dumps(result, indent=1))
+        return
+    print(f"n={n} at {args.temperature} K, a(T) = {a:.6f} A, strain {e}, {args.ps} ps per run ({result['wall_s']} s):")
+    for k in ("C11", "C12", "C44"):
+        (c_o, e_o), (c_l, e_l) = result["msdem"][k], result["lammps"][k]
+        z = (c_o - c_l) / np.hypot(e_o, e_l)
+        print(f"  {k}: ours {c_o:.2f} +- {e_o:.2f}, LAMMPS {c_l:.2f} +- {e_l:.2f} GPa (z {z:.2f}); 0 K {result['0K'][k]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
