@@ -26,8 +26,8 @@ A_A = 5.431
 DEFORMATION = np.array([[1.01, 0.004, 0.0], [0.004, 1.0, -0.003], [0.0, -0.003, 1.0]])
 """1 % uniaxial along x plus small xy and yz shears."""
 Z_MAX = 3.5
-"""Largest |difference| / combined error per stress component: for 6 independent normal components the
-chance that one exceeds 3.5 σ is 0.3 %."""
+"""Largest |difference| / error per component of a several-component check (3 or 6 components): the chance
+that one of 6 independent normal components exceeds 3.5 σ is 0.3 % (single quantities: 3 σ)."""
 
 
 def _settings(**changes):
@@ -109,7 +109,7 @@ def test_canonical_temperature_fluctuation_and_equipartition():
     i = RECORD_COLUMNS.index("uf_x")
     uf = block_average(rec[:, i:i + 3], max_blocks=20)
     expected = (n - 1) * KB_EV_PER_K * t0
-    assert np.all(np.abs(uf.mean - expected) < 3 * uf.error), (uf.mean, uf.error, expected)
+    assert np.all(np.abs(uf.mean - expected) < Z_MAX * uf.error), (uf.mean, uf.error, expected)  # 3 axes
     assert out.blocks_reliable and out.blocks >= 8
 
 
