@@ -2,9 +2,10 @@
 
 From fit_extras.json's `heldout_comparison` (`msdem fit-extras`, read into the report's fit record): for the paper's Table 2 set, Tersoff's
 Si(B) and Si(C) and the candidates the second stage walked along the exact-fit family, the RMS
-relative error of the seven Table 1 targets (at a*) against the held-out score (RMS relative error
+relative error of the seven Table 1 targets (at a*) against the held-out score (weighted RMS error
 of sc, β-tin, bcc, fcc minus diamond, the (100)/(111) surface energies and the relaxed vacancy
-energy, config/reference/silicon_transferability.yaml). A figure (fit_transfer.png) and a table.
+energy, config/reference/silicon_transferability.yaml, and, with fit.manifold.nonlinear_reference, of
+the relaxed third-order constants and B′ against experiment). A figure (fit_transfer.png) and tables.
 
 With pareto.json (msdem/fit/pareto.py) the figure adds the trade-off front: the lowest held-out score
 found for each weight of the target error, from the best walked exact fit, with its own table and where it reaches
@@ -41,7 +42,9 @@ def fit_transfer_section(fit: dict, outdir, pareto: dict | None = None) -> str:
     walks = (fit.get("manifold") or {}).get("walks") or []
     for w in walks:
         best = f" (best at step {w['best_step']})" if "best_step" in w else ""
-        ln.append(f"- walk from start {w['start']}: held-out score {w['score_start']:.3f} -> {w['score']:.3f}{best} in "
+        poly = (f" (polytypes, surfaces, vacancy alone {w['polytype_score_start']:.3f} -> {w['polytype_score']:.3f})"
+                if "polytype_score" in w else "")
+        ln.append(f"- walk from start {w['start']}: held-out score {w['score_start']:.3f} -> {w['score']:.3f}{best}{poly} in "
                   f"{w['steps']} steps ({w['evaluations']} evaluations, {w['wall_s']:.0f} s), loss {w['loss']:.1e}, "
                   f"family dimension {w['family_dimension']}")
     best_walk = min((c["heldout_score"] for n, c in comp.items() if n.startswith("cand")), default=None)
@@ -169,7 +172,7 @@ def _figure(comp: dict, path: Path, front=()) -> None:
     ax.set_xlim(left=0.0)
     ax.set_yscale("log")  # walk starts (~5), the paper's set (~2.6) and the front (0.1-0.4) on one axis
     ax.set_xlabel("RMS relative error of the seven targets (%)")
-    ax.set_ylabel("held-out score (RMS relative error)")
+    ax.set_ylabel("held-out score (weighted RMS error)")
     ax.set_title("Targets against held-out properties (open: walk starts)")
     ax.grid(True, alpha=0.3)
     fig.tight_layout()

@@ -37,3 +37,27 @@ def test_section_with_the_front(tmp_path):
     assert "reaches Si(C)'s held-out score 0.222 at target RMS 7.64 %" in text
     assert "the front scores 0.200" in text and "+0.120 from Si(C)'s 0.222" in text
     assert (tmp_path / "fit_transfer.png").stat().st_size > 1000
+
+
+def test_nonlinear_table_against_experiment(tmp_path):
+    """Every set's relaxed third-order constants beside experiment's, its RMS deviation and the screen's
+    verdict: a set with β₁₀₀ <= 0 is named as such, one with experiment's signs agrees."""
+    calc = {k: 1.0 for k in KEYS}
+    good = {"C111": -825, "C112": -451, "C123": -64, "C144": 12, "C155": -310, "C456": -64, "B_prime": 4.2,
+            "beta_100": 1.98}
+    wrong = {"C111": -280, "C112": -849, "C123": 366, "C144": 298, "C155": -579, "C456": -263, "B_prime": 5.21,
+             "beta_100": -1.32}
+    comp = {"cand00": {"target_rms_rel": 0.0, "heldout_score": 1.2, "polytype_score": 1.0, "calc": calc,
+                       "nonlinear": good},
+            "before": {"target_rms_rel": 0.0, "heldout_score": 0.9, "polytype_score": 0.312, "calc": calc,
+                       "nonlinear": wrong}}
+    fit = {"heldout_comparison": comp,
+           "manifold": {"settings": {"nonlinear_reference": "config/reference/silicon_nonlinear_experiment.yaml"}}}
+    text = fit_transfer_section(fit, tmp_path)
+    assert "| experiment | -825 | -451 | -64 | 12 | -310 | -64 | 4.20 | 1.98 |" in text
+    assert "| cand00 | -825 | -451 | -64 | 12 | -310 | -64 | 4.20 | 1.98 | 0 | 1.000 | 1.200 | agrees in sign |" in text
+    row = next(line for line in text.splitlines() if line.startswith("| before | -280 |"))
+    assert row.endswith("| 0.312 | 0.900 | beta_100 = -1.32 <= 0; C123 = 366 GPa has the opposite sign to the "
+                        "reference -64 GPa (more than 60 GPa from it) |"), row
+    assert "| 5.21 | -1.32 | 373 |" in row  # B′, β₁₀₀, RMS deviation from experiment (GPa)
+    assert "Third-order elasticity" not in fit_transfer_section({"heldout_comparison": comp}, tmp_path)
