@@ -373,6 +373,35 @@ def third_order_uniaxial_stress(c2_gpa, c3_gpa, direction, strains) -> np.ndarra
     return np.array(out)
 
 
+def third_order_uniaxial_stress_100(c2_gpa, c3_gpa, strains) -> tuple[np.ndarray, np.ndarray]:
+    """(σ_xx GPa, lateral strain) of the third-order model under [100] uniaxial *stress* (y, z free, as the
+    crystal-tension scenes and LAMMPS `fix box/relax y z` are): F = diag(1 + ε, 1 + t, 1 + t), t solved by
+    Newton from S_yy = 0 of S = C2 η + ½ C3 η η (cube axes, Voigt; no shear, so no internal relaxation),
+    σ_xx = F_xx² S_xx / J."""
+    c2, c3 = np.asarray(c2_gpa, float), np.asarray(c3_gpa, float)
+    sig, lateral = [], []
+    for eps in np.asarray(strains, float).ravel():
+        e1 = eps + 0.5 * eps * eps
+        et = -c2[0, 1] / (c2[1, 1] + c2[1, 2]) * e1  # the linear guess
+        for _ in range(50):
+            v = np.array([e1, et, et, 0.0, 0.0, 0.0])
+            s2 = c2[1] @ v + 0.5 * v @ c3[1] @ v
+            dv = np.array([0.0, 1.0, 1.0, 0.0, 0.0, 0.0])
+            ds2 = c2[1] @ dv + v @ c3[1] @ dv
+            step = s2 / ds2
+            et -= step
+            if abs(step) < 1e-14:
+                break
+        else:
+            raise RuntimeError(f"[100] uniaxial stress at strain {eps}: the lateral strain did not converge")
+        v = np.array([e1, et, et, 0.0, 0.0, 0.0])
+        s1 = c2[0] @ v + 0.5 * v @ c3[0] @ v
+        f1, ft = np.sqrt(1.0 + 2.0 * e1), np.sqrt(1.0 + 2.0 * et)
+        sig.append(f1 * f1 * s1 / (f1 * ft * ft))
+        lateral.append(ft - 1.0)
+    return np.array(sig), np.array(lateral)
+
+
 def load_nonlinear_reference(path) -> dict:
     """The scored entries of a nonlinear reference YAML (config/reference/silicon_nonlinear_experiment.yaml):
     {C111 … C456, B_prime: {value, weight, scale}} from its constants and its `score` block, plus

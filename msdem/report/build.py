@@ -218,7 +218,10 @@ def build_report(targets_path, fit_path, properties_path, reference_path, scene_
         figures += _fig_tension(tension_scenes, bounds[THEORY], outdir)
     crystal = {n: finite[n] for n, (s, _) in scenes.items() if n in finite and s["kind"] == "tension"}
     if crystal:
-        figures.append(fs.fig_crystal_tension(crystal, outdir))
+        span = np.concatenate([np.asarray(v["reference"]["strain"], float) for v in crystal.values()])
+        model = fs.third_order_model_100(targets, ((fit.get("manifold") or {}).get("settings") or {})
+                                         .get("nonlinear_reference"), np.linspace(span.min(), span.max(), 41))
+        figures.append(fs.fig_crystal_tension(crystal, outdir, model))
     poly_finite = {n: s for n, (s, _) in scenes.items() if pf.is_finite_polycrystal(s)}
     if poly_finite:  # the polycrystal beyond linearity, beside the single crystals (issue 18)
         figures.append(pf.fig_finite_polycrystal(poly_finite, {n: scenes[n][0] for n in crystal}, outdir))

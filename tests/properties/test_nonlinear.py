@@ -150,3 +150,24 @@ def test_comparison_with_experiment_and_the_command(tmp_path):
     flipped["beta_100"] = nl.beta_100(row["C11"], flipped["C111"])
     w = nl.compare_with_experiment(flipped, exp)
     assert w["signs_agree"] == 1 and w["beta_100"] < 0  # only C144 (+130 vs +12) keeps experiment's sign
+
+
+def test_third_order_uniaxial_stress_model_is_the_small_strain_limit_of_lammps():
+    """[100] uniaxial stress (y, z free: the crystal-tension scenes' path, LAMMPS fix box/relax y z): the
+    third-order model of the set's own exact constants against LAMMPS at ±1 %: the fourth-order remainder
+    (measured 1.4-1.8e-4 GPa at ±1 %, 0.9-1.6e-3 at ±2 %: it scales as ε³) within 1e-3 GPa; the second-order
+    model (C3 = 0) misses by ~½ C111' ε² (0.019-0.021 GPa at ±1 %)."""
+    from msdem.scenes.lammps_reference import lammps_crystal_curve
+
+    params = SETS["paper_table2"]
+    c = nl.elastic_constants(params, relaxed=True)
+    strains = np.array([-0.01, 0.01])
+    ref = lammps_crystal_curve(params, [1, 0, 0], strains, a_A=c["a0"])
+    lmp = dict(zip(ref["strain"], ref["stress_xx_GPa"]))
+    lat = dict(zip(ref["strain"], ref["lateral_strain"]))
+    ours, lateral = nl.third_order_uniaxial_stress_100(c["C2"], c["C3"], strains)
+    linear, _ = nl.third_order_uniaxial_stress_100(c["C2"], 0.0 * c["C3"], strains)
+    for e, s, t, s2 in zip(strains, ours, lateral, linear):
+        assert abs(s - lmp[e]) < 1e-3, (e, s, lmp[e])
+        assert abs(t - lat[e]) < 1e-5, (e, t, lat[e])
+        assert abs(s2 - lmp[e]) > 0.01, (e, s2, lmp[e])

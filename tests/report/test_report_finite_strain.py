@@ -262,3 +262,27 @@ def test_captions_name_their_own_figures_only():
     assert "wave_plate.png" in fields.caption("field_plate.png") and fields.caption("wave_plate.png") is None
     assert "Rankine–Hugoniot" in fs.caption("shock_shock_100.png") and "LAMMPS" in fs.caption("crystal_tension.png")
     assert fs.caption("stress_strain.png") is None and fs.caption("field_plate.png") is None
+
+
+def test_third_order_model_beside_the_crystal_tension_curves(tmp_path):
+    """The [100] third-order model of the figure: zero at zero strain, its slope the uniaxial-stress modulus
+    C11 − 2 C12²/(C11 + C12) of the targets, curved as experiment's C111, C112, C123 say (stiffer in
+    tension than compression for silicon); none without a nonlinear reference."""
+    import numpy as np
+
+    from msdem.report.finite_strain import fig_crystal_tension, third_order_model_100
+
+    targets = {"C11": 167.0, "C12": 65.0, "C44": 81.0}
+    strains = np.array([-0.05, -1e-5, 0.0, 1e-5, 0.05])
+    m = third_order_model_100(targets, "config/reference/silicon_nonlinear_experiment.yaml", strains)
+    s = m["stress_xx_GPa"]
+    assert s[2] == 0.0
+    assert (s[3] - s[1]) / 2e-5 == pytest.approx(167.0 - 2 * 65.0**2 / (167.0 + 65.0), rel=1e-6)
+    assert s[4] > -s[0] > 0.0  # experiment's constants: the secant modulus is larger in tension
+    assert third_order_model_100(targets, "", strains) is None
+    ref = {"strain": [-0.05, 0.0, 0.05], "stress_xx_GPa": [-6.0, 0.0, 6.5], "lateral_strain": [0.01, 0.0, -0.01],
+           "orientation": [1, 0, 0]}
+    series = {"reference": {k: np.asarray(v) if k != "orientation" else v for k, v in ref.items()},
+              "strain": np.array([0.05]), "stress_xx_GPa": np.array([6.4]), "lateral_strain": np.array([-0.01])}
+    assert fig_crystal_tension({"crystal_tension_100": series}, tmp_path, m) == "crystal_tension.png"
+    assert (tmp_path / "crystal_tension.png").stat().st_size > 1000
