@@ -24,6 +24,7 @@ def main():
     ap.add_argument("--damping-fs", type=float, default=100.0)
     ap.add_argument("--a", type=float, default=5.431, help="lattice parameter, Å")
     ap.add_argument("--potential", default="paper_table2", help="paper_table2 or a LAMMPS file[:element]")
+    ap.add_argument("--F", default=None, help="deformation gradient, 9 numbers row-major (default DEFORMATION)")
     ap.add_argument("--thermostats", nargs="+", default=["langevin", "csvr"])
     ap.add_argument("--lammps-seeds", type=int, nargs="+", default=None, help="LAMMPS seeds (default: 11 + n)")
     ap.add_argument("--json", action="store_true")
@@ -41,6 +42,8 @@ def main():
     else:
         path, _, el = args.potential.partition(":")
         params = TersoffParams.from_lammps(potentials_dir() / path, *([el] if el else []))
+    deformation = DEFORMATION if args.F is None else np.array([float(x) for x in args.F.replace(",", " ").split()]
+                                                                   ).reshape(3, 3)
     steps = int(round(args.ps * 1000))
     eq = int(round(args.equilibration_ps * 1000))
     settings = ThermalSettings(temperature_K=args.temperature, dt_fs=1.0, damping_fs=args.damping_fs,
@@ -48,7 +51,7 @@ def main():
                                skin_A=1.0)
     rows = []
     for n in args.cells:
-        pos, cell = diamond_cell(args.a, n, deformation=DEFORMATION)
+        pos, cell = diamond_cell(args.a, n, deformation=deformation)
         t0 = time.time()
         smp = ThermalSample.new(params, diamond_fractional(n), cell, settings, seed=7, sample_id=n)
         ours = smp.run()
