@@ -190,3 +190,21 @@ def test_sample_stress_command_runs_the_thermal_sample(capsys):
     assert res["atoms"] == 64 and res["temperature_K"] == direct.temperature_K
     assert main(["sample-stress", pot, "--F", f, "--cells", "1", "--temperature", "300"]) == 2
     assert "4 phonon wavevectors" in capsys.readouterr().err
+
+
+def test_block_error_is_the_spread_of_independent_runs():
+    """The block-averaging error of a window's mean stress against the spread of the means of 10 independent
+    windows (other seeds): spread²/error² ~ χ²₉/9, whose 99.9 % range puts the ratio in [0.4, 1.75]. The
+    naive error (independent records, no blocks) is several times too small and fails the same check."""
+    means, errors, naive = [], [], []
+    for seed in range(10):
+        out = _sample(seed=100 + seed, equilibration_steps=2000, production_steps=10000).run()
+        p = out.record[:, :3].mean(axis=1)
+        avg = block_average(p, max_blocks=20)
+        means.append(avg.mean[0])
+        errors.append(avg.error[0])
+        naive.append(p.std(ddof=1) / np.sqrt(len(p)))
+    spread = np.std(means, ddof=1)
+    ratio = spread / np.sqrt(np.mean(np.square(errors)))
+    assert 0.4 < ratio < 1.75, ratio
+    assert spread / np.sqrt(np.mean(np.square(naive))) > 1.75
