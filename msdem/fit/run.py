@@ -260,7 +260,7 @@ def _walk(spec: dict, reference: str, nonlinear: dict | None, u0, max_iter: int)
 
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
     from msdem.fit.heldout import HeldOut
-    from msdem.fit.manifold import manifold_descent
+    from msdem.fit.manifold import BOUND_TOL, manifold_descent
     from msdem.fit.multistart import _single_threaded_blas, worker_loss
     from msdem.stability.transferability import load_reference
 
@@ -268,6 +268,11 @@ def _walk(spec: dict, reference: str, nonlinear: dict | None, u0, max_iter: int)
     ho = HeldOut(load_reference(reference), loss.a_star, nonlinear=nonlinear)
     with _single_threaded_blas():
         res = manifold_descent(loss, ho, np.asarray(u0, float), max_iter=max_iter)
+    lo, hi = np.array(loss.u_bounds()).T
+    end = loss.params_of_u(res["u"])
+    res["variables_at_bound"] = [{"variable": v, "value": float(getattr(end, v)),
+                                  "bound": float(loss.bounds[v][0] if x - a < b - x else loss.bounds[v][1])}
+                                 for v, x, a, b in zip(loss.variables, res["u"], lo, hi) if min(x - a, b - x) < BOUND_TOL]
     res["polytype_score"] = ho.polytype_score(res["calc"])
     res["polytype_score_start"] = ho.polytype_score(res["path"][0]["calc"])
     res["loss"] = float(loss.value(res["u"]))
@@ -300,6 +305,7 @@ def _second_stage(spec: dict, fit: dict, loss: LossFunction, kept: list, pool=No
                  r["evaluations"], r["wall_s"], r["loss"])
         walks.append({"start": c["start"], "score_start": h0, "score": r["score"], "H": r["H"], "calc": r["calc"],
                       "polytype_score_start": r["polytype_score_start"], "polytype_score": r["polytype_score"],
+                      "variables_at_bound": r["variables_at_bound"],
                       "best_step": r["best_iter"], "walk_score_end": r["walk_score"],
                       "loss": r["loss"], "max_residual": r["max_residual"], "steps": len(r["path"]) - 1,
                       "evaluations": r["evaluations"], "family_dimension": r["family_dimension"],

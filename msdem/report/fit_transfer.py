@@ -47,6 +47,9 @@ def fit_transfer_section(fit: dict, outdir, pareto: dict | None = None) -> str:
         ln.append(f"- walk from start {w['start']}: held-out score {w['score_start']:.3f} -> {w['score']:.3f}{best}{poly} in "
                   f"{w['steps']} steps ({w['evaluations']} evaluations, {w['wall_s']:.0f} s), loss {w['loss']:.1e}, "
                   f"family dimension {w['family_dimension']}")
+        for b in w.get("variables_at_bound", []):
+            ln.append(f"  - its end point has {b['variable']} = {b['value']:.6g} on its fit.bounds bound {b['bound']:.6g}: "
+                      "the walk held it there (a finding: the optimum along the family lies beyond the bound)")
     best_walk = min((c["heldout_score"] for n, c in comp.items() if n.startswith("cand")), default=None)
     published = {n: comp[n]["heldout_score"] for n in ("paper", "Si(B)", "Si(C)") if n in comp}
     if best_walk is not None and published:

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from msdem.fit.heldout import HeldOut
+from msdem.fit.heldout import HELDOUT_KEYS, HeldOut
 from msdem.fit.loss import LossFunction
 from msdem.fit.run import fit_settings, loss_spec
 from msdem.properties import equilibrium_lattice_constant
@@ -154,3 +154,24 @@ def test_screen_rejects_the_wrong_nonlinearity():
     assert nonlinear_verdict(flipped, ref) == []  # opposite sign but within 60 GPa of +12
     flipped["C144"] = -49
     assert len(nonlinear_verdict(flipped, ref)) == 1
+
+
+def test_walk_record_names_variables_on_their_bounds(tmp_path):
+    """`_walk` (one second-stage worker) records the end point's polytype-only score and every variable
+    held on its fit.bounds bound (here none: two steps from the near-exact fit), and the report names a
+    bound reached as a finding."""
+    from msdem.fit.run import _walk
+    from msdem.report.fit_transfer import fit_transfer_section
+
+    spec = loss_spec(TARGETS, fit_settings({}))
+    loss = LossFunction(**spec)
+    res = _walk(spec, "config/reference/silicon_transferability.yaml", None, loss.u_of_params(NEAR_EXACT), 2)
+    assert res["variables_at_bound"] == [] and res["polytype_score"] == pytest.approx(res["score"], rel=1e-12)
+    walk = {"start": 18, "score_start": 3.2, "score": 1.2, "steps": 60, "evaluations": 88, "wall_s": 127.0,
+            "loss": 1e-30, "family_dimension": 4, "polytype_score_start": 4.17, "polytype_score": 1.0,
+            "variables_at_bound": [{"variable": "A", "value": 19992.4, "bound": 20000.0}]}
+    text = fit_transfer_section({"heldout_comparison": {"cand00": {"target_rms_rel": 0.0, "heldout_score": 1.2,
+                                                                  "calc": {k: 1.0 for k in HELDOUT_KEYS}}},
+                                 "manifold": {"walks": [walk]}}, tmp_path)
+    assert "(polytypes, surfaces, vacancy alone 4.170 -> 1.000)" in text
+    assert "A = 19992.4 on its fit.bounds bound 20000" in text
