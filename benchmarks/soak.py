@@ -8,12 +8,13 @@ In fresh git worktrees of one commit (PYTHONPATH on the worktree, nothing of thi
   config/ci.yaml`, as .ci/run), or the summary.json given with --reference;
 - `soak`: the same pipeline, with `--kills` scene jobs (rule dem_scene, drawn with a seeded RNG) each
   SIGKILLed, its whole process tree (Snakemake 9 runs jobs in its own process group, so the job's group
-  is Snakemake's), at a random moment of its run (a uniform fraction of its wall time in the reference,
-  from the reference's benchmark TSV); and Snakemake itself SIGKILLed once during a stability MD job
-  (the LAMMPS children of msdem/stability/isolate.py) and once during a scene. After each kill: what
-  was left on disk (the scene's folder, stray temporary files, locks, incomplete markers), the processes
-  still alive in the run's session; then the recovery of docs/errors.md ("After a killed Snakemake",
-  with the run's --configfile), until the pipeline completes; each scene's log says whether it resumed;
+  is Snakemake's), at a random moment of its stepping: a uniform fraction (up to --fraction-max) of the
+  reference run's stepping time after the scene's first checkpoint appeared (a scene that ends first is
+  replaced by another not yet run); and Snakemake itself SIGKILLed once during a stability MD job (the
+  LAMMPS children of msdem/stability/isolate.py) and once during a scene. After each kill: what was left
+  on disk (the scene's folder, stray temporary files, locks, incomplete markers) and the processes still
+  alive in the run's session; then the recovery of docs/errors.md ("After a killed Snakemake", with the
+  run's --configfile), until the pipeline completes; each killed scene's log says where it resumed;
 - `race`: two Snakemake invocations of the CI command started at the same moment on one results folder:
   their exit codes and what each printed about the lock; the loser rerun afterwards when it refused;
 then `compare_exact` (msdem regress --exact) of each result with the reference: every value of
@@ -37,6 +38,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # msdem from this checkout (its regression check), installed or not
+    sys.path.insert(1, str(ROOT))
 CI_COMMAND = ["snakemake", "all", "--cores", "2", "--quiet", "rules", "--configfile", "config/ci.yaml"]
 RESUMED = re.compile(r"resuming from (\S+) at macro step (\d+)")
 
@@ -163,24 +166,34 @@ def _snake_argv(cmd: list[str]) -> list[str]:
     return [sys.executable, "-m", "snakemake", *cmd[1:]] if cmd[0] == "snakemake" else cmd
 
 
-def watched_run(cmd, cwd, env, log_path, events=(), poll_s: float = 0.2, orphan_wait_s: float = 20.0) -> dict:
+def watched_run(cmd, cwd, env, log_path, events=(), poll_s: float = 0.1, orphan_wait_s: float = 20.0,
+                replace=None) -> dict:
     """Run `cmd` (a Snakemake command) in its own session, output to `log_path`, and carry out the first of
     `events` whose job comes: {"kind": "job", "needle", "delay_s"}: SIGKILL that job's process tree
     `delay_s` after its command started; {"kind": "snakemake", "needle", "delay_s"}: SIGKILL Snakemake
     itself `delay_s` after that job started, then wait up to `orphan_wait_s` for the session's processes
     to end and kill what is left (the orphans); with "after_file", the delay counts from when that file
-    (relative to `cwd`) exists. One event per run: a killed job fails the run.
-    Returns rc, wall_s, the event fired (its record) and those not fired."""
+    (relative to `cwd`) exists. One event per run: a killed job fails the run. An event whose "done_file"
+    appears before it fired (its job ended first) is handed to `replace(event)`, which returns the event to
+    watch instead (None: drop it); the missed ones are listed. Returns rc, wall_s, the event fired (its
+    record), those not fired and those missed."""
     t0 = time.perf_counter()
     with open(log_path, "w") as log:
         proc = subprocess.Popen(_snake_argv(cmd), cwd=cwd, env=env, stdout=log, stderr=subprocess.STDOUT,
                                 start_new_session=True)
-    pending, done, seen_at = [dict(e) for e in events], [], {}
+    pending, done, seen_at, missed = [dict(e) for e in events], [], {}, []
     try:
         while proc.poll() is None:
             time.sleep(poll_s)
             if done or not pending:
                 continue
+            for k, ev in enumerate(list(pending)):
+                if ev.get("done_file") and (Path(cwd) / ev["done_file"]).exists() and k not in seen_at:
+                    missed.append(ev)
+                    new = replace(ev) if replace else None
+                    pending = [e for e in pending if e is not ev] + ([new] if new else [])
+                    seen_at = {}
+                    break
             table, now = process_table(), time.perf_counter()
             for k, ev in enumerate(pending):
                 shell = job_shell(table, proc.pid, ev["needle"])
@@ -199,7 +212,7 @@ def watched_run(cmd, cwd, env, log_path, events=(), poll_s: float = 0.2, orphan_
             if ev["kind"] == "job":
                 rec["killed_pids"] = kill_tree(descendants(table, shell))
             else:
-                rec["alive_at_kill"] = len(session(table, proc.pid))
+                rec["alive_at_kill"] = [a["argv"][:160] for a in session(table, proc.pid)]
                 os.kill(proc.pid, signal.SIGKILL)
                 proc.wait()
                 t_kill, alive = time.perf_counter(), session(process_table(), proc.pid)
@@ -217,19 +230,22 @@ def watched_run(cmd, cwd, env, log_path, events=(), poll_s: float = 0.2, orphan_
         except (ProcessLookupError, PermissionError):
             pass
     return {"command": " ".join(cmd), "rc": rc, "wall_s": round(time.perf_counter() - t0, 2), "events": done,
-            "not_fired": pending}
+            "not_fired": pending, "missed": missed}
 
 
 # ---- the three runs ---------------------------------------------------------------------------------
 
 
-def worktree(repo, path, commit) -> Path:
-    """A fresh `git worktree add --detach` of `commit` at `path` (an old one there removed first)."""
+def worktree(repo, path, commit, patch=None) -> Path:
+    """A fresh `git worktree add --detach` of `commit` at `path` (an old one there removed first), with
+    `patch` (a `git diff` file, not yet committed) applied when given."""
     path = Path(path)
     if path.exists():
         subprocess.run(["git", "-C", str(repo), "worktree", "remove", "--force", str(path)], capture_output=True)
     subprocess.run(["git", "-C", str(repo), "worktree", "add", "--detach", str(path), commit], check=True,
                    capture_output=True)
+    if patch:
+        subprocess.run(["git", "-C", str(path), "apply", str(Path(patch).resolve())], check=True)
     return path
 
 
@@ -266,47 +282,80 @@ def scenes_exact(tree, ref_tree, scenes) -> dict:
     return out
 
 
-def soak_run(tree, plan, expected_wall_s, snakemake_kills, cmd=CI_COMMAND, max_phases: int = 12) -> dict:
-    """The CI command with the planned kills, then the documented recovery until it completes."""
+def scene_event(scene: str, fraction: float, window_s: float) -> dict:
+    """The kill of `scene`'s job `fraction` × `window_s` after its first checkpoint appeared (so that the
+    recovery has a checkpoint to resume from); missed when its summary.json comes first."""
+    return {"kind": "job", "needle": scene_needle(scene), "target": scene, "fraction": fraction,
+            "window_s": round(window_s, 3), "delay_s": round(fraction * window_s, 3),
+            "after_file": f"results/dem/{scene}/checkpoint.pkl", "done_file": f"results/dem/{scene}/summary.json"}
+
+
+def stepping_window_s(ref_tree, scene: str) -> float:
+    """How long the reference run's `scene` stepped after its first checkpoint: (wall_s − setup_s) of its
+    summary times the share of its macro steps after the first save; 2 s without a reference."""
+    try:
+        s = json.loads((Path(ref_tree) / "results" / "dem" / scene / "summary.json").read_text())
+        every = 20  # dem.checkpoint_every of the CI config (the schema's default)
+        return max((s["wall_s"] - s["setup_s"]) * max(s["macro_steps"] - every, 0) / s["macro_steps"], 0.2)
+    except (OSError, TypeError, KeyError, ValueError, ZeroDivisionError):
+        return 2.0
+
+
+def soak_run(tree, plan, ref_tree, snakemake_kills, scenes, seed: int, fraction_max: float = 0.5, cmd=CI_COMMAND,
+             max_phases: int = 12) -> dict:
+    """The CI command with the planned kills, then the documented recovery until it completes. A planned
+    scene that finished before its kill fired is replaced by another scene not yet run (drawn with
+    random.Random(seed + 2)), so that len(plan) scene jobs are killed while the pipeline allows."""
     tree = Path(tree)
     env = tree_env(tree)
     configfile = cmd[cmd.index("--configfile"):cmd.index("--configfile") + 2] if "--configfile" in cmd else []
     unlock, rerun = recovery_commands(tree / "docs" / "errors.md", configfile)
-    events = []
-    for k in snakemake_kills:
-        events.append({"kind": "snakemake", "needle": k["needle"], "delay_s": k["delay_s"], "target": k["target"]})
-    for p in plan:
-        wall = expected_wall_s.get(p["scene"]) or 20.0
-        events.append({"kind": "job", "needle": scene_needle(p["scene"]), "delay_s": round(p["fraction"] * wall, 2),
-                       "target": p["scene"], "fraction": p["fraction"], "reference_wall_s": wall})
-    phases, t0 = [], time.perf_counter()
+    events = [{"kind": "snakemake", **k} for k in snakemake_kills]
+    events += [scene_event(p["scene"], p["fraction"], stepping_window_s(ref_tree, p["scene"])) for p in plan]
+    rng = random.Random(seed + 2)
+
+    def replace(ev):
+        if ev["kind"] != "job":
+            return None
+        planned = {e.get("target") for e in events}
+        free = [s for s in scenes if s not in planned and not (tree / "results" / "dem" / s / "summary.json").exists()]
+        if not free:
+            return None
+        new = scene_event(rng.choice(free), round(rng.uniform(0.0, fraction_max), 3), 0.0)
+        new["window_s"] = round(stepping_window_s(ref_tree, new["target"]), 3)
+        new["delay_s"] = round(new["fraction"] * new["window_s"], 3)
+        new["replaces"] = ev["target"]
+        events.append(new)
+        return new
+
+    phases, t0, pending = [], time.perf_counter(), list(events)
     command = list(cmd)
     for i in range(max_phases):
         if i > 0:
             ul = subprocess.run(_snake_argv(unlock), cwd=tree, env=env, capture_output=True, text=True)
             phases.append({"command": " ".join(unlock), "rc": ul.returncode,
                            "tail": ul.stdout[-300:] + ul.stderr[-300:]})
-        res = watched_run(command, tree, env, tree / f"soak_phase{i}.log", events)
+        res = watched_run(command, tree, env, tree / f"soak_phase{i}.log", pending, replace=replace)
         for ev in res["events"]:
             scene = ev["target"] if ev["kind"] == "job" else None
             ev["left_on_disk"] = disk_state(tree, scene)
             if scene:
                 ev["log_tail"] = (tree / "results" / "logs" / f"dem_{scene}.log").read_text()[-600:]
-        events = res.pop("not_fired")
-        res["missed"] = []
+        pending = res.pop("not_fired")
         phases.append(res)
         if res["rc"] == 0:
-            res["missed"] = events  # planned kills that never fired: their job ran in an earlier phase, or too fast
+            res["never_fired"] = pending  # the pipeline completed before these kills came
             break
         command = rerun
     out = {"seed_plan": plan, "phases": phases, "wall_s": round(time.perf_counter() - t0, 2),
            "completed": bool(phases) and phases[-1].get("rc") == 0, "scenes": {}}
-    for p in plan:
-        log = tree / "results" / "logs" / f"dem_{p['scene']}.log"
-        summ = tree / "results" / "dem" / p["scene"] / "summary.json"
+    killed = [ev["target"] for ph in phases for ev in ph.get("events", []) if ev["kind"] == "job"]
+    for scene in killed:
+        log = tree / "results" / "logs" / f"dem_{scene}.log"
+        summ = tree / "results" / "dem" / scene / "summary.json"
         s = json.loads(summ.read_text()) if summ.exists() else {}
         r = resumed_step(log.read_text()) if log.exists() else None
-        out["scenes"][p["scene"]] = {"resumed_from": r and {"file": r[0], "macro_step": r[1]},
+        out["scenes"][scene] = {"resumed_from": r and {"file": r[0], "macro_step": r[1]},
                                      "summary_resumed_from_step": s.get("resumed_from_step"),
                                      "macro_steps": s.get("macro_steps"), "wall_s": s.get("wall_s"),
                                      "earlier_wall_s": s.get("earlier_wall_s")}
@@ -358,15 +407,30 @@ def scene_names(commit, configfile="config/ci.yaml") -> list[str]:
     return list(yaml.safe_load(text)["dem"]["scenes"])
 
 
+def write_doc(doc: dict, path) -> str:
+    """The document as JSON text, written (atomically) to `path` when given: after each run, so that a
+    failure later keeps what was measured."""
+    text = json.dumps(doc, indent=1)
+    if path:
+        from msdem.io_utils import atomic_write_text
+
+        atomic_write_text(path, text + "\n")
+    return text
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--workdir", default="/tmp/msdem_soak", help="where the worktrees go")
     ap.add_argument("--commit", default="HEAD")
+    ap.add_argument("--patch", default=None, help="a diff applied in every worktree (recorded with its sha256)")
     ap.add_argument("--reference", default=None, help="summary.json of an uninterrupted CI run of the same commit")
     ap.add_argument("--reference-tree", default=None,
-                    help="that run's folder (its results/benchmarks/rules/dem_<scene>.tsv time the kills)")
+                    help="that run's folder (its scenes' summaries time the kills and are compared too)")
     ap.add_argument("--seed", type=int, default=33)
     ap.add_argument("--kills", type=int, default=3, help="scene jobs to kill")
+    ap.add_argument("--fraction-max", type=float, default=0.5,
+                    help="a scene is killed at a uniform fraction in [0, this] of its stepping after its first "
+                    "checkpoint (its reference run's time; a scene faster here may end first and is replaced)")
     ap.add_argument("--no-snakemake-kills", action="store_true")
     ap.add_argument("--only", choices=["soak", "race"], default=None)
     ap.add_argument("--keep", action="store_true", help="keep the worktrees")
@@ -376,15 +440,26 @@ def main(argv=None) -> int:
     work.mkdir(parents=True, exist_ok=True)
     commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", a.commit], capture_output=True, text=True,
                             check=True).stdout.strip()
-    doc = {"commit": commit, "seed": a.seed, "command": " ".join(CI_COMMAND), "cpus": os.cpu_count(),
+    doc = {"commit": commit, "seed": a.seed, "fraction_max": a.fraction_max, "command": " ".join(CI_COMMAND),
+           "cpus": os.cpu_count(),
            "started": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    if a.patch:
+        import hashlib
+
+        doc["patch"] = {"file": a.patch, "sha256": hashlib.sha256(Path(a.patch).read_bytes()).hexdigest(),
+                        "files": re.findall(r"(?m)^\+\+\+ b/(\S+)", Path(a.patch).read_text())}
     trees = []
     try:
         if a.reference:
             ref_summary, ref_tree = Path(a.reference), Path(a.reference_tree) if a.reference_tree else None
             doc["reference"] = {"summary": str(ref_summary), "reused": True}
+            if ref_tree:
+                doc["reference"]["commit"] = subprocess.run(["git", "-C", str(ref_tree), "rev-parse", "HEAD"],
+                                                            capture_output=True, text=True).stdout.strip()
+                doc["reference"]["wall_s_rules"] = {  # the reference's scene jobs (Snakemake benchmark files)
+                    f.stem: benchmark_wall_s(f) for f in sorted((ref_tree / "results/benchmarks/rules").glob("*.tsv"))}
         else:
-            ref_tree = worktree(ROOT, work / "reference", commit)
+            ref_tree = worktree(ROOT, work / "reference", commit, a.patch)
             trees.append(ref_tree)
             res = watched_run(CI_COMMAND, ref_tree, tree_env(ref_tree), ref_tree / "reference.log")
             ref_summary = ref_tree / "results" / "report" / "summary.json"
@@ -394,22 +469,21 @@ def main(argv=None) -> int:
         ref_copy = work / "reference_summary.json"
         ref_copy.write_bytes(ref_summary.read_bytes())
         scenes = scene_names(commit)
-        walls = {s: benchmark_wall_s(ref_tree / "results" / "benchmarks" / "rules" / f"dem_{s}.tsv")
-                 for s in scenes} if ref_tree else {}
         if a.only in (None, "soak"):
-            tree = worktree(ROOT, work / "soak", commit)
+            tree = worktree(ROOT, work / "soak", commit, a.patch)
             trees.append(tree)
-            plan = kill_plan(scenes, a.kills, a.seed)
+            plan = kill_plan(scenes, a.kills, a.seed, low=0.0, high=a.fraction_max)
             rng = random.Random(a.seed + 1)
             snake_kills = [] if a.no_snakemake_kills else [
                 {"target": "stability_md", "needle": "msdem stability-md", "delay_s": round(rng.uniform(8.0, 20.0), 2)},
                 {"target": "dem_scene", "needle": "msdem dem-scene", "delay_s": round(rng.uniform(5.0, 15.0), 2)}]
-            doc["soak"] = soak_run(tree, plan, walls, snake_kills)
+            doc["soak"] = soak_run(tree, plan, ref_tree, snake_kills, scenes, a.seed, a.fraction_max)
             doc["soak"]["regress_exact"] = exact(tree / "results" / "report" / "summary.json", ref_copy)
             if ref_tree:
                 doc["soak"]["scene_summaries_exact"] = scenes_exact(tree, ref_tree, scenes)
+            write_doc(doc, a.json_out)
         if a.only in (None, "race"):
-            tree = worktree(ROOT, work / "race", commit)
+            tree = worktree(ROOT, work / "race", commit, a.patch)
             trees.append(tree)
             doc["race"] = race_run(tree)
             doc["race"]["regress_exact"] = exact(tree / "results" / "report" / "summary.json", ref_copy)
@@ -420,12 +494,7 @@ def main(argv=None) -> int:
             for t in trees:
                 remove_worktree(ROOT, t)
     doc["finished"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-    text = json.dumps(doc, indent=1)
-    print(text)
-    if a.json_out:
-        from msdem.io_utils import atomic_write_text
-
-        atomic_write_text(a.json_out, text + "\n")
+    print(write_doc(doc, a.json_out))
     runs = [doc[k] for k in ("soak", "race") if k in doc]
     ok = all(r["regress_exact"]["equal"] and all(v["equal"] for v in r.get("scene_summaries_exact", {}).values())
              for r in runs)

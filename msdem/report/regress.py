@@ -119,8 +119,9 @@ def update_baseline(summary: dict, baseline: dict, path) -> dict:
     return values
 
 
-# what a run measures about itself, not its result: wall times, the step a scene resumed from
-RUN_HISTORY_KEYS = ("*wall_s", "*wall_s.*", "setup_s", "*.setup_s", "resumed_from_step", "*.resumed_from_step")
+# what a run measures about itself, not its result: wall and CPU times, the step a scene resumed from
+RUN_HISTORY_KEYS = ("*wall_s", "*wall_s.*", "*cpu_s", "setup_s", "*.setup_s", "resumed_from_step",
+                    "*.resumed_from_step")
 
 
 def leaves(obj, prefix: str = "") -> dict:
