@@ -85,6 +85,8 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     from msdem.sample.cauchy_born import progress_callback, scene_monitor
 
     monitor = scene_monitor(law, params, a_A=props["a0"])  # the states the elements visit (issue 30)
+    if ckpt is not None:  # saved and resumed with the run
+        ckpt.monitor = monitor
     if kind == "tension":
         from msdem.scenes.core import tension_path
 
@@ -208,22 +210,26 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
 
 class _TimedCheckpointer(Checkpointer):
     """A Checkpointer whose saved state carries the scene's wall time so far (`elapsed_wall_s`), so
-    a resumed scene reports the whole run's: the earlier runs' up to their last save plus this one's."""
+    a resumed scene reports the whole run's: the earlier runs' up to their last save plus this one's;
+    and, once `monitor` is set, the Cauchy-Born monitor's record of the states visited so far."""
 
     def __init__(self, *args, started: float):
         super().__init__(*args)
-        self.started, self.earlier_s = started, 0.0
+        self.started, self.earlier_s, self.monitor = started, 0.0, None
 
     def elapsed_s(self) -> float:
         return self.earlier_s + time.perf_counter() - self.started
 
     def save(self, state: dict) -> None:
-        super().save({**state, "elapsed_wall_s": self.elapsed_s()})
+        extra = {"cauchy_born_monitor": self.monitor.state_dict()} if self.monitor is not None else {}
+        super().save({**state, "elapsed_wall_s": self.elapsed_s(), **extra})
 
     def load(self):
         state = super().load()
         if state is not None:  # a checkpoint written before it carried the time: this run's only
             self.earlier_s = float(state.get("elapsed_wall_s", 0.0))
+            if self.monitor is not None and "cauchy_born_monitor" in state:
+                self.monitor.load_state_dict(state["cauchy_born_monitor"])
         return state
 
 
