@@ -16,8 +16,8 @@ Thermostat: Langevin dynamics in the BAOAB splitting (Leimkuhler & Matthews, App
   stress, decorrelate slowly (poor ergodicity); the local Langevin noise thermalizes every mode at the
   rate γ. Measured (benchmarks/thermal_vs_lammps.py --cells 2 --ps 50 --thermostats csvr langevin
   --lammps-seeds 21 22 23: LAMMPS on the deformed 64-atom sample of tests/sample/test_thermal.py, 300 K,
-  damping 100 fs, 50 ps): with fix temp/csvr σ_xx = 1.044, 1.122, 1.061 ± 0.006 GPa for three seeds, each
-  block error fine and the spread 10x larger; with fix langevin 1.099 ± 0.003 GPa, as ours.
+  damping 100 fs, 50 ps): with fix temp/csvr σ_xx = 1.044, 1.122, 1.061 ± 0.006 GPa for three seeds, a
+  spread (0.04 GPa) 7x each run's block error; with fix langevin 1.099 ± 0.003 GPa, as ours.
 The price: the dynamics are damped (time constant `damping_fs`), so a sample's stress is isothermal, not
 adiabatic. The random kicks have their mean over atoms removed (LAMMPS `fix langevin ... zero yes`), so a
 sample started at zero total momentum keeps it (up to rounding): 3N − 3 degrees of freedom, the internal
