@@ -153,3 +153,23 @@ def test_unlock_without_the_configfile_keeps_the_runs_stage_settings(tmp_path):
     unlock = snake("--unlock")  # the documented command as typed, no --configfile: config/config.yaml's settings
     assert unlock.returncode == 0 and "Unlocked" in unlock.stdout + unlock.stderr
     assert {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in files} == before
+
+
+def test_the_documented_soak_numbers_are_those_recorded():
+    """docs/errors.md's soak section quotes docs/data/soak_run.json (benchmarks/soak.py's record)."""
+    rec = json.loads((ROOT / "docs" / "data" / "soak_run.json").read_text())
+    text = (ROOT / "docs" / "errors.md").read_text().split("### Under load", 1)[1]
+    text = " ".join(text.split())
+    for run in rec["soak_runs"]:
+        assert run["completed"] and run["regress_exact"]["equal"]
+        assert all(v["equal"] for v in run["scene_summaries_exact"].values())
+        assert f"in {run['wall_s']:.0f} s" in text or f"and {run['wall_s']:.0f} s" in text
+        for scene in run["scenes"].values():
+            assert f"{scene['resumed_from']['macro_step']} of {scene['macro_steps']}" in text
+    race = rec["race"]
+    loser, winner = sorted(race["invocations"], key=lambda r: r["wall_s"])
+    assert loser["rc"] == 1 and "LockException:" in loser["lock_lines"] and winner["rc"] == 0
+    assert f"refused after {loser['wall_s']:.1f} s" in text and f"pipeline ({winner['wall_s']:.0f} s)" in text
+    assert race["regress_exact"]["equal"] and f"{race['regress_exact']['compared']} values" in text
+    n = sum(v["compared"] for v in rec["soak_runs"][-1]["scene_summaries_exact"].values())
+    assert f"summaries ({n})" in text
