@@ -24,13 +24,11 @@ dem:
     # 300 m/s plate shock against Rankine-Hugoniot (a single crystal's plane wave is 1-D: a thin mesh suffices)
     crystal_tension_100: {kind: tension, cells: [2, 1, 1], size_nm: [10, 10, 10], grains: single, orientation: [1, 0, 0], path: monotonic, strain_max: 0.08, increments: 8}
     # issue 30: single-crystal [100] plate waves judged against the exact 1-D solution of the LAMMPS curve
-    # (summary exact_wave). wave_100: the selected set at 300 m/s, a 36-element ramp (the linear law on this
-    # mesh within 0.03 % of c0 at the levels 0.25/0.5/0.75); its characteristics cross only after ~5 um, so it
-    # stays a simple wave (steepening or a fan, by the set's beta_100). shock_100: the paper's set (beta_100
-    # +2.63), a 3-element ramp: characteristics cross at 465 nm, the ramp is absorbed by 774 nm, the shock
-    # runs on to the last probe at 1200 nm, judged against Rankine-Hugoniot (msdem/scenes/simple_wave.py).
-    wave_100: {kind: plate, cells: [80, 1, 1], size_nm: [800, 10, 10], grains: single, orientation: [1, 0, 0], velocity_m_s: 300, ramp_elements: 36}
-    shock_100: {kind: plate, cells: [160, 1, 1], size_nm: [1600, 10, 10], grains: single, orientation: [1, 0, 0], velocity_m_s: 300, ramp_elements: 3, potential: paper}
+    # (summary exact_wave), as config/config.yaml's (see there): wave_100 the selected set, a 36-element ramp;
+    # shock_100 the paper's set, a 12-element ramp over 560 elements, crossing at 1.86 um, a shock after 3.10 um;
+    # both at 0.9-0.92 of the exact stability limit (dt_limit: eigenvalue: Courant number 0.9-0.92).
+    wave_100: {kind: plate, cells: [80, 1, 1], size_nm: [800, 10, 10], grains: single, orientation: [1, 0, 0], velocity_m_s: 300, ramp_elements: 36, dt_limit: eigenvalue, dt_safety: 0.9}
+    shock_100: {kind: plate, cells: [560, 1, 1], size_nm: [5600, 10, 10], grains: single, orientation: [1, 0, 0], velocity_m_s: 300, ramp_elements: 12, potential: paper, dt_limit: eigenvalue, dt_safety: 0.92}
     tension_finite_poly: {kind: tension, cells: [2, 2, 2], size_nm: [20, 20, 20], path: monotonic, strain_max: 0.05, increments: 5, seed: 7}   # 7 = dem.seed + its index before wave_100: its grains kept
     # a polycrystal plate wave at 300 m/s against the same grains' static uniaxial strain (issue 30, item 3)
     shock_poly: {kind: plate, cells: [16, 2, 2], size_nm: [160, 20, 20], ramp_elements: 8, velocity_m_s: 300.0, front: momentum, seed: 11}

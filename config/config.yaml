@@ -6,8 +6,10 @@ targets:
 threads: 2
 fit:
   # random L-BFGS-B starts (seeded): start i does not depend on the total, and the walk starts from the
-  # first two distinct exact fits (starts 18 and 24), so 40 starts give the 200-start run's walked
-  # candidates and best.tersoff bit for bit (docs/physics.md "Number of starts"; reference_run.yaml: 200)
+  # first two distinct exact fits (starts 0 and 3 with the default m = 1; 18 and 24 with m = 3), so 40
+  # starts give a 200-start run's walked candidates and best.tersoff (measured bit for bit with m = 3:
+  # docs/physics.md "Number of starts"; reference_run.yaml: 200). fit.fixed.m: 1 is the schema's default
+  # (third-order elasticity, issue 29: config/README.md)
   starts: 40
   seed: 0
   keep: 10           # k best distinct candidates handed to the stability screen
@@ -32,19 +34,25 @@ dem:
     # 300 m/s plate shock against Rankine-Hugoniot (a single crystal's plane wave is 1-D: a thin mesh suffices)
     crystal_tension_100: {kind: tension, cells: [2, 2, 2], size_nm: [20, 20, 20], grains: single, orientation: [1, 0, 0], path: monotonic, strain_max: 0.08, increments: 8}
     # issue 30: single-crystal [100] plate waves judged against the exact 1-D solution of the LAMMPS curve
-    # (summary exact_wave). wave_100: the selected set at 300 m/s, a 36-element ramp (the linear law on this
-    # mesh within 0.03 % of c0 at the levels 0.25/0.5/0.75); its characteristics cross only after ~5 um, so it
-    # stays a simple wave (steepening or a fan, by the set's beta_100). shock_100: the paper's set (beta_100
-    # +2.63), a 3-element ramp: characteristics cross at 465 nm, the ramp is absorbed by 774 nm, the shock
-    # runs on to the last probe at 1200 nm, judged against Rankine-Hugoniot (msdem/scenes/simple_wave.py).
-    wave_100: {kind: plate, cells: [80, 1, 1], size_nm: [800, 10, 10], grains: single, orientation: [1, 0, 0], velocity_m_s: 300, ramp_elements: 36}
-    shock_100: {kind: plate, cells: [160, 1, 1], size_nm: [1600, 10, 10], grains: single, orientation: [1, 0, 0], velocity_m_s: 300, ramp_elements: 3, potential: paper}
+    # (summary exact_wave). Both run at 0.9-0.92 of the exact stability limit (dt_limit: eigenvalue, h/c_L on
+    # this 1-D mesh: Courant number 0.9-0.92, where the altitude estimate gives 0.32 at dt_safety 0.5), which
+    # cancels most of the lumped mesh's dispersion (docs/physics.md). wave_100: the selected set at 300 m/s,
+    # a 36-element ramp (the linear law on this mesh within 0.008 % of c0 at the levels 0.25/0.5/0.75, paper
+    # set; 0.03 % at Courant 0.32); its characteristics cross only after ~5 um, so it stays a simple wave.
+    # shock_100: the paper's set (beta_100 +2.63), a 12-element ramp: characteristics cross at 1.86 um, the
+    # ramp is absorbed by 3.10 um, the shock runs on to the last probe at 4.2 um (4 probes), judged against
+    # Rankine-Hugoniot; its levels over its simple-wave phase (2 ramp lengths to X*/3), the linear law there
+    # within 0.07 % (a 3-element ramp at Courant 0.32 gave +0.19/-0.44/-0.89 %: msdem/scenes/wave_compare.py).
+    wave_100: {kind: plate, cells: [80, 1, 1], size_nm: [800, 10, 10], grains: single, orientation: [1, 0, 0], velocity_m_s: 300, ramp_elements: 36, dt_limit: eigenvalue, dt_safety: 0.9}
+    shock_100: {kind: plate, cells: [560, 1, 1], size_nm: [5600, 10, 10], grains: single, orientation: [1, 0, 0], velocity_m_s: 300, ramp_elements: 12, potential: paper, dt_limit: eigenvalue, dt_safety: 0.92}
     # finite strain in the polycrystal (issue 18): tension and compression to 5 % (monotonic path;
     # the same grains (seed 7); secant/tangent modulus and the 1 % departure from linear in summary.json)
     # and a 300 m/s plate wave
     tension_finite_poly:     {kind: tension, cells: [3, 3, 3], size_nm: [30, 30, 30], path: monotonic, strain_max: 0.05, increments: 5, seed: 7}
     compression_finite_poly: {kind: tension, cells: [3, 3, 3], size_nm: [30, 30, 30], path: monotonic, strain_max: -0.05, increments: 5, seed: 7}
-    shock_poly: {kind: plate, cells: [24, 3, 3], size_nm: [240, 30, 30], ramp_elements: 8, velocity_m_s: 300.0, front: momentum, seed: 11}   # 11 = dem.seed + its index before wave_100: its grains kept
+    # shock_poly: 48 x 3 x 3 with a 24-element ramp at 0.9 of the eigenvalue limit: the linear law within
+    # 0.033 % of the mesh's static c0 at every level (24 x 3 x 3, 8-element ramp, altitude step: -0.65/-0.91/-0.25 %)
+    shock_poly: {kind: plate, cells: [48, 3, 3], size_nm: [480, 30, 30], ramp_elements: 24, velocity_m_s: 300.0, front: momentum, seed: 11, dt_limit: eigenvalue, dt_safety: 0.9}   # seed 11 as before (dem.seed + its index before wave_100)
 stability:
   candidates: 2        # the 2 walked fit candidates (fit.manifold, best held-out first) and the paper's set, for comparison
   # lazy screen (default): phonons + transferability of all three, MD only where it can change the winner

@@ -69,7 +69,8 @@ def scene_attributes(*, scene: str, sc: dict, dem: dict, seed: int, potential, p
         "potential_parameters": json.dumps(dataclasses.asdict(params), sort_keys=True),
         "sample_settings": json.dumps(dem["sample"], sort_keys=True),
         "coupling_mode": dem["coupling"]["mode"], "coupling_settings": json.dumps(dem["coupling"], sort_keys=True),
-        "dt_safety": float(dem["dt_safety"]), "backend": dem["backend"],
+        "dt_safety": float(dem["dt_safety"] if sc.get("dt_safety") is None else sc["dt_safety"]),
+        "dt_limit": sc.get("dt_limit", "altitude"), "backend": dem["backend"],
         "scene_settings": json.dumps({k: v for k, v in sc.items() if k != "priority"}, sort_keys=True),
     }
     if sc["grains"] == "single":

@@ -81,7 +81,8 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     key = fingerprint(scheduled, dem["sample"], dem["coupling"], dem["dt_safety"], seed, Path(potential).read_text(), *layout)
     ckpt = (_TimedCheckpointer(outdir / "checkpoint.pkl", checkpoint_every, key, resume, comm, started=t0)
             if checkpoint_every or resume else None)
-    common = {"dt_safety": dem["dt_safety"], "checkpoint": ckpt, "comm": comm}
+    dt_safety = scene_dt_safety(sc, dem)
+    common = {"dt_safety": dt_safety, "dt_limit": sc["dt_limit"], "checkpoint": ckpt, "comm": comm}
     from msdem.sample.cauchy_born import progress_callback, scene_monitor
 
     monitor = scene_monitor(law, params, a_A=props["a0"])  # the states the elements visit (issue 30)
@@ -167,8 +168,8 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
         with _log_prefix("msdem.scenes.core", "linear-law rerun: "):
             lin = linear_wave(law, cubic, kind, cells, sc["size_nm"], velocity_m_s=sc["velocity_m_s"],
                               travel_fraction=sc["travel_fraction"], ramp_elements=sc["ramp_elements"],
-                              expected_speed_m_s=expected, dt_safety=dem["dt_safety"], comm=comm,
-                              front=sc["front"], mesh=mesh)
+                              expected_speed_m_s=expected, dt_safety=dt_safety, dt_limit=sc["dt_limit"],
+                              comm=comm, front=sc["front"], mesh=mesh)
         if lin["dt_s"] != res["dt_s"]:
             raise RuntimeError(f"{scene}: the linear rerun took dt {lin['dt_s']} s, the scene {res['dt_s']} s")
         summary.update({"linear_reference_m_s": lin["measured_m_s"],
@@ -206,6 +207,11 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     if ckpt is not None:
         ckpt.clear()
     return summary
+
+
+def scene_dt_safety(sc: dict, dem: dict) -> float:
+    """The scene's time-step fraction: its own dt_safety where set, dem.dt_safety otherwise."""
+    return float(dem["dt_safety"] if sc.get("dt_safety") is None else sc["dt_safety"])
 
 
 class _TimedCheckpointer(Checkpointer):

@@ -16,6 +16,7 @@ import json
 
 import numpy as np
 import pytest
+import yaml
 
 from msdem.errors import InputError
 from msdem.scenes.lammps_reference import lammps_crystal_curve, rankine_hugoniot
@@ -84,9 +85,18 @@ def test_scene_summary_has_the_exact_wave_comparison(tmp_path):
     assert saved["exact_wave"]["levels"]["0.5"]["exact_m_s"] == pytest.approx(ew["levels"]["0.5"]["exact_m_s"])
 
 
-def _raw(pot, cells, ramp, velocity):
+#: the default pipeline's wave scenes (config/config.yaml): the judged ones
+SCENES = yaml.safe_load(open("config/config.yaml"))["dem"]["scenes"]
+
+
+def _dt(entry):
+    """The time-step settings of a config scene entry, as run_scene reads them."""
+    return {"dt_safety": entry.get("dt_safety"), "dt_limit": entry.get("dt_limit", "altitude")}
+
+
+def _raw(pot, cells, ramp, velocity, dt_safety=None, dt_limit="altitude"):
     """The raw runs of a [100] single-crystal plate wave (samples and linear law, run_wave results) and its
-    LAMMPS uniaxial-strain curve, as run_scene makes them."""
+    LAMMPS uniaxial-strain curve, as run_scene makes them (dt_safety None: dem.dt_safety)."""
     from msdem.dem.parallel import SerialComm
     from msdem.scenes.core import run_wave
     from msdem.scenes.lammps_reference import longitudinal_modulus_gpa, scene_reference
@@ -108,10 +118,13 @@ def _raw(pot, cells, ramp, velocity):
     law = build_sample_law(params, setup.n_elements, dem, 1, cubic, comm, a_A=props["a0"], rotations=setup.rotations)
     c0 = float(np.sqrt(longitudinal_modulus_gpa(cubic, [1, 0, 0]) * 1e9 / law.density_kg_m3))
     kw = dict(velocity_m_s=velocity, travel_fraction=sc["travel_fraction"], ramp_elements=ramp, expected_speed_m_s=c0,
-              dt_safety=dem["dt_safety"], comm=comm, mesh=setup.mesh)
-    return {"run": run_wave(law, "plate", sc["cells"], sc["size_nm"], **kw),
-            "linear": linear_wave(law, cubic, "plate", sc["cells"], sc["size_nm"], **kw),
-            "ref": scene_reference(sc, params), "rho": law.density_kg_m3, "v0": velocity}
+              dt_safety=dem["dt_safety"] if dt_safety is None else dt_safety, dt_limit=dt_limit, comm=comm,
+              mesh=setup.mesh)
+    out = {"run": run_wave(law, "plate", sc["cells"], sc["size_nm"], **kw),
+           "linear": linear_wave(law, cubic, "plate", sc["cells"], sc["size_nm"], **kw),
+           "ref": scene_reference(sc, params), "rho": law.density_kg_m3, "v0": velocity}
+    assert out["run"]["dt_s"] == out["linear"]["dt_s"]  # run_scene refuses a rerun on another step
+    return out
 
 
 def _compare(w, run="run", ref=None):
@@ -139,8 +152,10 @@ def _linear_curve(ref):
 @pytest.fixture(scope="module")
 def wave_100():
     """config's wave_100 on the paper's set: 300 m/s, an 80-element body, a 36-element ramp (X* ≈ 5.6 µm:
-    a steepening simple wave throughout)."""
-    return _raw("paper_table2", (80, 1, 1), 36.0, 300.0)
+    a steepening simple wave throughout), its time step (0.9 of the eigenvalue limit: Courant number 0.9)."""
+    sc = SCENES["wave_100"]
+    assert sc["cells"] == [80, 1, 1] and sc["ramp_elements"] == 36
+    return _raw("paper_table2", (80, 1, 1), 36.0, 300.0, **_dt(sc))
 
 
 def test_wave_100_levels_match_the_exact_simple_wave(wave_100):
@@ -172,12 +187,88 @@ def test_a_linear_law_and_the_opposite_nonlinearity_fail_the_comparison(wave_100
     assert _compare(wave_100, ref=_linear_curve(wave_100["ref"]))["regime"] == "linear"
 
 
+def _linear_run(entry, cubic, density, expected_m_s, seed=None):
+    """run_wave of a config scene entry with the linear law (each element's rotated cubic C), its mesh,
+    drive and time step as run_scene makes them."""
+    from msdem.dem.parallel import SerialComm
+    from msdem.scenes.core import run_wave
+    from msdem.scenes.linear_reference import FixedSpeedLinearLaw
+    from msdem.scenes.setup import scene_setup
+    from msdem.scenes.spec import dem_settings
+    from msdem.dem.model import max_wave_speed
+    from msdem.elasticity import cubic_stiffness_pa, rotated_cubic_stiffness_pa
+
+    sc = dem_settings({"dem": {"scenes": {"s": entry}}})["scenes"]["s"]
+    setup = scene_setup(sc, seed if sc["seed"] is None else sc["seed"], SerialComm(), "allreduce")
+    law = FixedSpeedLinearLaw(rotated_cubic_stiffness_pa(cubic, setup.rotations), density,
+                              max_wave_speed(cubic_stiffness_pa(*cubic), density))
+    return run_wave(law, "plate", sc["cells"], sc["size_nm"], velocity_m_s=sc["velocity_m_s"],
+                    travel_fraction=sc["travel_fraction"], ramp_elements=sc["ramp_elements"],
+                    expected_speed_m_s=expected_m_s, dt_safety=0.5 if sc["dt_safety"] is None else sc["dt_safety"],
+                    dt_limit=sc["dt_limit"], mesh=setup.mesh), setup
+
+
+def test_default_wave_scenes_resolve_their_ramps():
+    """The issue's resolution bound on the default wave scenes: the linear law on the same mesh, drive and
+    time step within 0.1 % of c0 at each level (over the probes the comparison uses: shock_100's before
+    its characteristics cross). Their time step (0.9-0.92 of the eigenvalue limit) is what makes them
+    pass: measured −0.006/−0.005/−0.008 % (wave_100), −0.069/−0.038/−0.033 % (shock_100); at the altitude
+    estimate (Courant number 0.32) the same shock_100 mesh gives −0.30/−0.44/−0.07 %, and shock_poly's
+    former 24x3x3 mesh with an 8-element ramp −0.65/−0.91/−0.25 %."""
+    from msdem.dem.homogenize import uniaxial_strain_modulus
+    from msdem.polycrystal import cubic_polycrystal
+    from msdem.scenes.core import wave_speeds
+    from msdem.scenes.lammps_reference import scene_reference
+    from msdem.scenes.spec import dem_settings
+    from msdem.scenes.uniaxial_strain import periodic_cell
+    from msdem.scenes.wave_compare import compare_wave
+    from msdem.scenes import simple_wave as sw
+    from msdem.elasticity import rotated_cubic_stiffness_pa
+    from msdem.tersoff import TersoffParams
+
+    props = crystal_properties(POTENTIALS["paper_table2"])
+    cubic = (props["C11"], props["C12"], props["C44"])
+    rho = 8 * 28.0855 * 1.66053906660e-27 / (props["a0"] * 1e-10) ** 3
+    c0 = float(np.sqrt(cubic[0] * 1e9 / rho))
+    worst = {}
+    for name in ("wave_100", "shock_100"):
+        entry = SCENES[name]
+        assert entry["dt_limit"] == "eigenvalue"
+        lin, _ = _linear_run(entry, cubic, rho, c0)
+        sc = dem_settings({"dem": {"scenes": {"s": entry}}})["scenes"]["s"]
+        ref = scene_reference(sc, TersoffParams.from_lammps(POTENTIALS["paper_table2"]))
+        wave = sw.simple_wave(ref["strain"], np.asarray(ref["stress_xx_GPa"]) * 1e9, density_kg_m3=rho,
+                              piston_m_s=sc["velocity_m_s"], ramp_s=lin["ramp_s"])
+        cmp = compare_wave(lin, lin, wave, rankine_hugoniot_m_s=c0, rankine_hugoniot_strain=-0.03,
+                           strain=ref["strain"], stress_pa=np.asarray(ref["stress_xx_GPa"]) * 1e9)
+        worst[name] = max(abs(lv["linear_rel"]) for lv in cmp["levels"].values())
+        if name == "shock_100":  # the forming shock: levels before the crossing, a shock after it
+            assert cmp["regime"] == "shock" and all(lv["planes"] == "simple wave" for lv in cmp["levels"].values())
+    # the polycrystal: against √(M/ρ) of the same mesh and grains (the samples' static curve has this slope)
+    tgt = (167.0, 65.0, 81.0)  # the targets, which the selected set fits exactly
+    rho_si = 2329.07
+    entry = SCENES["shock_poly"]
+    sc = dem_settings({"dem": {"scenes": {"s": entry}}})["scenes"]["s"]
+    theory = cubic_polycrystal(*tgt)["self_consistent"]
+    lin, setup = _linear_run(entry, tgt, rho_si, wave_speeds(theory["B_GPa"], theory["G_GPa"], theory["E_GPa"],
+                                                              rho_si)["plate"])
+    m = uniaxial_strain_modulus(periodic_cell(setup.mesh, sc["cells"], sc["size_nm"]),
+                                rotated_cubic_stiffness_pa(tgt, setup.rotations))["M_GPa"] * 1e9
+    eps = np.linspace(-0.06, 0.0, 13)
+    wave = sw.simple_wave(eps, m * eps, density_kg_m3=rho_si, piston_m_s=sc["velocity_m_s"], ramp_s=lin["ramp_s"])
+    cmp = compare_wave(lin, lin, wave, rankine_hugoniot_m_s=wave.c0_m_s, rankine_hugoniot_strain=-0.03,
+                       strain=eps, stress_pa=m * eps)
+    worst["shock_poly"] = max(abs(lv["linear_rel"]) for lv in cmp["levels"].values())
+    assert all(w < 1e-3 for w in worst.values()), worst
+
+
 @pytest.fixture(scope="module")
 def formed_shock():
     """A shock that forms: the paper's set at 300 m/s, a 2-element ramp, a 120-element body (X* = 310 nm,
-    the ramp absorbed by 516 nm; probes to 900 nm). config's shock_100 is the same with a 3-element ramp
-    over 160 elements."""
-    return _raw("paper_table2", (120, 1, 1), 2.0, 300.0)
+    the ramp absorbed by 516 nm; probes to 900 nm), on config shock_100's time step (0.92 of the eigenvalue
+    limit: stable through the formed shock and its ringing). config's shock_100 is the same with a
+    12-element ramp over 560 elements (X* = 1.86 µm, absorbed by 3.10 µm, probes to 4.2 µm)."""
+    return _raw("paper_table2", (120, 1, 1), 2.0, 300.0, **_dt(SCENES["shock_100"]))
 
 
 def test_formed_shock_runs_at_rankine_hugoniot(formed_shock):
@@ -185,13 +276,15 @@ def test_formed_shock_runs_at_rankine_hugoniot(formed_shock):
     sh = cmp["shock"]
     assert cmp["regime"] == "shock" and sh is not None and sh["probes"] >= 3
     assert cmp["absorbed_m"] > cmp["crossing_m"] and sh["travel_after_crossing_m"] >= cmp["crossing_m"]
-    assert abs(sh["rankine_hugoniot_rel"]) < 5e-3, sh  # the issue's bound (measured −0.34 %)
+    assert abs(sh["rankine_hugoniot_rel"]) < 5e-3, sh  # the issue's bound (measured +0.04 %; −0.34 % at dt 0.32 h/c0)
     # the shock is faster than every level of the linear law: +2 % over c0
     assert sh["measured_m_s"] > 1.015 * cmp["c0_m_s"]
-    # its rise stays a few elements wide (the mesh, not the material, sets it: measured 3.2-3.3 elements)
+    # its rise stays a few elements wide (the mesh, not the material, sets it: measured 1.5-1.7 elements at
+    # Courant number 0.92, 3.2-3.3 at 0.32)
     assert all(w is not None and w < 6 * 10e-9 for w in sh["rise_width_m"])
-    # the ringing behind it is mostly the mesh's dispersion of the 2-element ramp (the linear law rings too:
-    # measured 0.58 J/m²); the shock adds to it (0.68 J/m²), a dissipative shock would take 0.80 J/m² on this path
+    # the ringing behind it: the linear law rings too, from the mesh's dispersion of the 2-element ramp (measured
+    # 0.055 J/m², 0.58 at Courant number 0.32); the shock adds to it (0.19 J/m², 0.68 at 0.32), a dissipative
+    # shock would take 0.82 J/m² on this path
     assert sh["linear_ringing_energy_J_m2"] < sh["ringing_energy_J_m2"] < 2 * sh["dissipation_on_path_J_m2"]
     # a linear law forms no shock: its half level runs at c0 (the mesh), 2 % short of Rankine–Hugoniot
     assert abs(cmp["levels"]["0.5"]["linear_m_s"] / sh["rankine_hugoniot_m_s"] - 1) > 0.015

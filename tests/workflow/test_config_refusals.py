@@ -69,6 +69,12 @@ def _dt_safety(dem):
     DEM(_scene_mesh(BASE["dem"]["scenes"]["t"]), None, dt_safety=dem["dt_safety"])
 
 
+def _dt_limit(sc):
+    from msdem.dem.model import DEM
+
+    DEM(_scene_mesh(sc), None, dt_limit=sc["dt_limit"])
+
+
 def _coupling(dem):
     from msdem.dem.coupling import SampleLaw
 
@@ -148,6 +154,9 @@ CASES = {
     "msdem/dem/model.py::__init__::dt_safety = {} must lie in (0, 1): a fraction of the CFL": [
         (_dem("dt_safety", 1.0), r"dem\.dt_safety: 1\.0 is greater than or equal to the maximum of 1", _dt_safety,
          "must lie in")],
+    "msdem/dem/model.py::__init__::dt_limit {}: expected one of {}": [
+        (_scene("p", dt_limit="exact"), r"dem\.scenes\.p\.dt_limit: 'exact' is not one of \['altitude', 'eigenvalue'\]",
+         _dt_limit, "expected one of")],
     "msdem/dem/coupling.py::__init__::coupling mode {}: expected one of {}": [
         (_dem("coupling.mode", "lazy"), r"dem\.coupling\.mode: 'lazy' is not one of", _coupling, "expected one of")],
     "msdem/dem/parallel.py::__init__::dem.parallel.exchange {}: expected one of {}": [
