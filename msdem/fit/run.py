@@ -121,7 +121,12 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_f
     paper = {}
 
     def evaluate_paper():  # the paper's Table 2 set with the same loss and weights (while the workers run)
-        paper.update(loss.report(loss.u_of_params(PAPER_TABLE2)))
+        # its own fixed fields (m = 3): a loss whose base holds other fixed values (fit.fixed.m = 1) would
+        # score the paper's free parameters with them, another set
+        fixed_as_paper = all(getattr(spec["base"], k) == getattr(PAPER_TABLE2, k) for k in LAMMPS_FIELDS
+                             if k not in loss.variables)
+        own = loss if fixed_as_paper else LossFunction(**{**spec, "base": PAPER_TABLE2})
+        paper.update(own.report(own.u_of_params(PAPER_TABLE2)))
         log.info("paper Table 2 set: loss %.3e, RMS relative error %.2f %%", paper["loss"],
                  100 * paper["rms_rel_error"])
         if fit["manifold"]["candidates"] > 0:

@@ -231,7 +231,7 @@ properties:
         properties:
           R: {type: number, default: 2.85, description: cutoff centre R (Å)}
           D: {type: number, default: 0.15, description: cutoff half-width D (Å)}
-          m: {type: number, default: 3.0, description: LAMMPS exponent m}
+          m: {enum: [1.0, 3.0], default: 1.0, description: "the exponent m of exp[(λ3 (r_ij − r_ik))^m] (LAMMPS accepts 1 or 3). 1 (Erhart–Albe's choice): the exact-fit family with m = 1 reaches silicon's third-order elasticity far better than m = 3 (the default run's walked fits: held-out score 0.62 against 1.20, RMS deviation of the third-order constants from experiment 77 against 124 GPa, beta_100 2.8 against 1.1; docs/data/nonlinear_tradeoff.json); 3 is the paper's Table 2 and Tersoff's Si(B), Si(C)"}
           gamma: {type: number, default: 1.0, description: γ (held when β is fitted)}
       weights:
         type: object

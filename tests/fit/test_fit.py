@@ -19,7 +19,8 @@ TARGETS = tabulated_targets("config/reference/silicon.yaml")["values"]
 
 @pytest.fixture(scope="module")
 def loss():
-    return LossFunction(**loss_spec(TARGETS, fit_settings({})))
+    """The loss around the paper's set: its own exponent m = 3 held (the fit's default holds m = 1)."""
+    return LossFunction(**loss_spec(TARGETS, fit_settings({"fit": {"fixed": {"m": 3.0}}})))
 
 
 def test_loss_of_paper_set_matches_hand_evaluation(loss):

@@ -17,7 +17,9 @@ from msdem.tersoff import PAPER_TABLE2
 
 TARGETS = tabulated_targets("config/reference/silicon.yaml")["values"]
 REF = load_reference("config/reference/silicon_transferability.yaml")
-# the exact fit of tests/fit/test_fit.py, rounded to 4-6 digits (the walk retracts it onto the family first)
+# the exact fit of tests/fit/test_fit.py, rounded to 4-6 digits (the walk retracts it onto the family first); an
+# m = 3 fit, walked with m = 3 held (the fit's default holds m = 1)
+M3 = {"fit": {"fixed": {"m": 3.0}}}
 NEAR_EXACT = dataclasses.replace(PAPER_TABLE2, A=1885.9, B=343.46, lam1=2.5919, lam2=1.6778, lam3=1.6271,
                                  beta=0.095045, n=3.8655, gamma=1.0, c=67.670, d=3.3419, costheta0=-0.17630)
 
@@ -44,7 +46,7 @@ def test_heldout_values_match_the_screen_and_gradients_match_differences():
 def test_walk_keeps_the_targets_and_lowers_the_heldout_error():
     from msdem.fit.manifold import manifold_descent
 
-    loss = LossFunction(**loss_spec(TARGETS, fit_settings({})))
+    loss = LossFunction(**loss_spec(TARGETS, fit_settings(M3)))
     ho = HeldOut(REF, loss.a_star)
     res = manifold_descent(loss, ho, loss.u_of_params(NEAR_EXACT), max_iter=2, step0=0.05)
     assert res["family_dimension"] == 4  # 10 variables, rank-6 Jacobian of the targets
@@ -163,7 +165,7 @@ def test_walk_record_names_variables_on_their_bounds(tmp_path):
     from msdem.fit.run import _walk
     from msdem.report.fit_transfer import fit_transfer_section
 
-    spec = loss_spec(TARGETS, fit_settings({}))
+    spec = loss_spec(TARGETS, fit_settings(M3))
     loss = LossFunction(**spec)
     res = _walk(spec, "config/reference/silicon_transferability.yaml", None, loss.u_of_params(NEAR_EXACT), 2)
     assert res["variables_at_bound"] == [] and res["polytype_score"] == pytest.approx(res["score"], rel=1e-12)

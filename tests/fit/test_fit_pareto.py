@@ -44,7 +44,9 @@ def test_crossing_and_score_at():
 
 @pytest.fixture(scope="module")
 def short_front():
-    """Two points: the exact start and the weighted sum at w = 1e4 (a few L-BFGS-B iterations)."""
+    """Two points: the exact start and the weighted sum at w = 1e4 (a few L-BFGS-B iterations), scored on
+    the polytypes, surfaces and vacancy (with the nonlinear entries L-BFGS-B stalls here: see
+    test_front_with_the_nonlinear_score_is_recomputed_independently)."""
     from msdem.fit.heldout import HeldOut
     from msdem.fit.loss import LossFunction
     from msdem.fit.run import fit_settings, loss_spec
@@ -54,11 +56,32 @@ def short_front():
 
     targets = tabulated_targets("config/reference/silicon.yaml")["values"]
     ref = load_reference("config/reference/silicon_transferability.yaml")
-    loss = LossFunction(**loss_spec(targets, fit_settings({})))
+    loss = LossFunction(**loss_spec(targets, fit_settings({"fit": {"fixed": {"m": 3.0}}})))  # NEAR_EXACT's m
     ho = HeldOut(ref, loss.a_star)
     u0 = loss.u_of_params(dataclasses.replace(PAPER_TABLE2, **NEAR_EXACT))
     front = pa.pareto_front(loss, ho, u0, np.array([1.0e4]), max_iter=5)
-    return {"front": front, "targets": targets, "ref": ref, "loss": loss, "heldout": ho}
+    return {"front": front, "targets": targets, "ref": ref, "loss": loss, "heldout": ho, "u0": u0}
+
+
+@pytest.mark.slow  # the shared front's start, and a front scored with the nonlinear entries
+def test_front_with_the_nonlinear_score_is_recomputed_independently(short_front):
+    """The front's exact end scored with the third-order constants and B′ as the pipeline scores it: each
+    nonlinear entry and the score agree with the independent record at the set's own a0. (From this
+    near-exact m = 3 start L-BFGS-B stalls at w = 1e2-1e4 with these entries: F = H + w T is so stiff off
+    the family that its first steps are rejected; measured, not fixed: the weighted-sum front's limit.)"""
+    from msdem.fit.heldout import HeldOut
+    from msdem.nonlinear import load_nonlinear_reference
+
+    nonlinear = load_nonlinear_reference("config/reference/silicon_nonlinear_experiment.yaml")["entries"]
+    ho = HeldOut(short_front["ref"], short_front["loss"].a_star, nonlinear=nonlinear)
+    start = pa.pareto_front(short_front["loss"], ho, short_front["u0"], np.array([]), max_iter=1)[0]
+    ind = pa.independent_record(start["params"], short_front["targets"], short_front["ref"], nonlinear=nonlinear)
+    d = pa.independent_differences(start, ind)
+    assert set(d) == set(pa.INDEPENDENT_TOL)  # every held-out and nonlinear entry compared
+    for k, tol in pa.INDEPENDENT_TOL.items():
+        assert d[k] <= tol, (k, d[k])
+    assert ind["heldout_score"] == pytest.approx(start["heldout_score"], abs=1e-6)
+    assert abs(start["polytype_score"] - start["heldout_score"]) > 0.1  # the nonlinear entries count
 
 
 @pytest.mark.slow  # the shared front: JAX compiles + L-BFGS-B, 62 s under load
@@ -66,13 +89,17 @@ def test_constraint_gradients_match_differences(short_front):
     loss = short_front["loss"]
     cons = pa._Constraints(loss)
     u = short_front["front"][1]["u"]
-    e = np.zeros_like(u)
+    def central(f, i, h):
+        e = np.zeros_like(u)
+        e[i] = h
+        return (f(u + e) - f(u - e)) / (2 * h)
+
     for i in (0, 4, 9):
-        e[:] = 0.0
-        e[i] = 1e-6
-        fd_ms = (cons.ms(u + e) - cons.ms(u - e)) / 2e-6
-        fd_g = (cons.grad_a(u + e) - cons.grad_a(u - e)) / 2e-6
-        # central differences of smooth JAX functions: O(h²) ~ 1e-12 relative, round-off ~ 1e-16/h
+        # central differences of smooth JAX functions, Richardson over h = 1e-6 and 5e-7: the O(h²) term
+        # (~3e-10 for ∇ms along costheta0 at the nonlinear-scored front point, whose exact value is 3e-13)
+        # cancels; O(h⁴) and round-off ~ 1e-16/h remain
+        fd_ms = (4 * central(cons.ms, i, 5e-7) - central(cons.ms, i, 1e-6)) / 3
+        fd_g = (4 * central(cons.grad_a, i, 5e-7) - central(cons.grad_a, i, 1e-6)) / 3
         assert cons.ms_grad(u)[i] == pytest.approx(fd_ms, rel=1e-6, abs=1e-12), i
         assert cons.grad_a_grad(u)[i] == pytest.approx(fd_g, rel=1e-6, abs=1e-9), i
 
@@ -97,8 +124,9 @@ def test_front_points_agree_with_the_independent_path(short_front):
     for p in short_front["front"]:
         ind = pa.independent_record(p["params"], short_front["targets"], short_front["ref"])
         d = pa.independent_differences(p, ind)
-        for k, tol in pa.INDEPENDENT_TOL.items():
-            assert d[k] <= tol, (k, d[k])
+        assert set(d) == {k for k in pa.INDEPENDENT_TOL if not k.startswith("C") and k != "B_prime"}
+        for k, v in d.items():
+            assert v <= pa.INDEPENDENT_TOL[k], (k, v)
         assert ind["a0_A"] == pytest.approx(short_front["targets"]["a0"], abs=1e-7)  # a0 held at a*
         assert ind["heldout_score"] == pytest.approx(p["heldout_score"], abs=1e-6)
 

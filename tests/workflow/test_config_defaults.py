@@ -94,7 +94,7 @@ def test_scene_defaults_are_the_documented_values():
 
 def test_user_values_win_and_partial_blocks_keep_the_other_defaults():
     fit = block_settings({"fixed": {"c": 1.0e5}, "weights": {"B": 2.0}}, "fit")
-    assert fit["fixed"] == {"c": 1.0e5, "R": 2.85, "D": 0.15, "m": 3.0, "gamma": 1.0}
+    assert fit["fixed"] == {"c": 1.0e5, "R": 2.85, "D": 0.15, "m": 1.0, "gamma": 1.0}
     assert fit["weights"]["B"] == 2.0 and fit["weights"]["C44"] == 1.0
     assert fit["bounds"]["A"] == [100.0, 2.0e4] and fit["compare"] == {"max_evaluations": 2000, "start": 0}
 
@@ -163,6 +163,7 @@ MIRRORS = {
     ("stability-md", "--seed"): "stability.seed",
     ("stability-md", "--thermalize-fraction"): "stability.thermalize_fraction",
     ("transferability", "--reference"): "fit.manifold.reference",
+    ("transferability", "--nonlinear-reference"): "fit.manifold.nonlinear_reference",
     ("stability-select", "--loss-tolerance"): "stability.loss_tolerance",
     ("stability-select", "--loss-tolerance-abs"): "stability.loss_tolerance_abs",
     ("stability-select", "--lazy"): "stability.lazy",
@@ -177,6 +178,7 @@ MIRRORS = {
 }
 #: flags named like a config key that are not that key, and why
 NOT_MIRRORS = {
+    ("regress", "--exact"): "a mode of the comparison (every value bit for bit, for soak and resume runs), not a setting",
     ("fit", "--threads"): "execution: Snakemake's {threads} (None: the config's fit.workers), not a setting",
     ("fit-starts", "--threads"): "execution: Snakemake's {threads} (None: the config's fit.workers)",
     ("dem-scene", "--threads"): "execution: Snakemake's {threads} (None: the config's dem.threads)",
