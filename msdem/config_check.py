@@ -13,6 +13,11 @@ def check_config(config: dict, where: str) -> None:
     """Validate `config` in place (every absent key at its schema default), then each scene's checks
     (msdem.scenes.spec.check_scene); one InputError line `where: key: what was expected` otherwise."""
     validate(config, CONFIG_SCHEMA, where)
+    temperature_K = config["dem"]["sample"]["temperature_K"]
+    if temperature_K != 0:
+        from msdem.sample.state import thermal_not_wired
+
+        raise InputError(f"{where}: {thermal_not_wired(temperature_K)}")
     try:
         for name, sc in config["dem"]["scenes"].items():
             check_scene(sc, name)

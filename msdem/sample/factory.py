@@ -30,6 +30,11 @@ def make_backend(params, rotations, settings: SampleSettings, *, device: str, a_
     `device_options`: the CUDA back end's own (steps_per_launch, max_registers)."""
     if device not in DEVICES:
         raise ValueError(f"sample back end {device!r}: expected one of {DEVICES}")
+    if settings.temperature_K != 0:
+        from msdem.errors import InputError
+        from msdem.sample.state import thermal_not_wired
+
+        raise InputError(thermal_not_wired(settings.temperature_K))
     if a_A is None:
         from msdem.properties import equilibrium_lattice_constant
 

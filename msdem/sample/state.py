@@ -61,6 +61,7 @@ class SampleSettings:
     | cutoff_zone_max_bonds | 1    | bonds in the cutoff zone above which a sample is flagged       |
     | cauchy_born           | —    | refuse / report / off: the scene's phonon check of its states   |
     | cauchy_born_max_states| 1    | distinct states that check visits at most                      |
+    | temperature_K         | K    | 0: static relaxation; > 0: thermal samples (not yet in the DEM) |
     | max_steps             | 1    | FIRE steps per relaxation at most                              |
     | dt_fs, dt_max_fs      | fs   | FIRE's initial and largest time step                           |
     """
@@ -75,6 +76,7 @@ class SampleSettings:
     cutoff_zone_max_bonds: int
     cauchy_born: str
     cauchy_born_max_states: int
+    temperature_K: float
     max_steps: int
     dt_fs: float
     dt_max_fs: float
@@ -91,6 +93,7 @@ class SampleSettings:
                   "fmax_floor_eV_A": float(s["fmax_floor_eV_A"]), "skin_A": float(s["skin_A"]),
                   "perturb_A": float(s["perturb_A"]), "cutoff_zone_max_bonds": int(s["cutoff_zone_max_bonds"]),
                   "cauchy_born": str(s["cauchy_born"]), "cauchy_born_max_states": int(s["cauchy_born_max_states"]),
+                  "temperature_K": float(s["temperature_K"]),
                   "max_steps": FIRE_MAX_STEPS, "dt_fs": FIRE_DT_FS, "dt_max_fs": FIRE_DT_MAX_FS}
         unknown = sorted(set(overrides) - set(values))
         if unknown:
@@ -105,6 +108,14 @@ class SampleSettings:
     def needs_response(self) -> bool:
         """Whether a back end needs the strain response (Γ for `predict`, Φ for `fmax_rel`)."""
         return self.predict or self.fmax_rel is not None
+
+
+def thermal_not_wired(temperature_K: float) -> str:
+    """The one line refusing dem.sample.temperature_K > 0 until the DEM runs thermal samples: what is missing."""
+    return (f"dem.sample.temperature_K = {temperature_K:g}: thermal samples exist standalone (msdem/sample/thermal.py; "
+            "msdem sample-stress --temperature) but the DEM does not run them yet: missing their SampleBackend "
+            "(per-element MD windows in relax()), their random streams in the scene checkpoint, and the CUDA kernel; "
+            "use 0 (static relaxation)")
 
 
 @dataclass(frozen=True)

@@ -87,7 +87,7 @@ def test_scene_defaults_are_the_documented_values():
     assert (p["velocity_m_s"], p["travel_fraction"], p["ramp_elements"], p["seed"]) == (1.0, 0.75, 6, None)
     assert dem["sample"] == {"cells": 1, "fmax_eV_A": 1e-4, "skin_A": 0.5, "predict": True, "fmax_rel": 1e-3,
                              "fmax_floor_eV_A": 1e-8, "perturb_A": 0.0, "cutoff_zone_max_bonds": 0,
-                             "cauchy_born": "report", "cauchy_born_max_states": 128}
+                             "cauchy_born": "report", "cauchy_born_max_states": 128, "temperature_K": 0.0}
     assert dem["coupling"] == {"mode": "full", "tol": 1e-4, "error_rel": 1e-3, "tangent_max_strain": 1e-3}
     assert (dem["seed"], dem["dt_safety"], dem["backend"]) == (1, 0.5, "cpu")
 
