@@ -3,7 +3,9 @@ from one exact fit for several weights of the nonlinear entries (issue 29), each
 polytype score, its relaxed third-order constants, B′, β₁₀₀ and RMS deviation from experiment.
 
     python benchmarks/nonlinear_tradeoff.py [--fitdir results/fit] [--start cand02] [--weights 0 0.3 1 10]
-        [--max-iter 100] [--out docs/data/nonlinear_tradeoff.json] [--workers 2]
+        [--max-iter 100] [--out docs/data/nonlinear_tradeoff.json] [--label m1] [--workers 2]
+
+Each run goes into the output's `families` under --label (by default m<fit.fixed.m>), beside earlier ones.
 
 Weight w scales every nonlinear entry of the reference's score block (1 = the pipeline's default). The
 start should be an exact multistart candidate (stage 'multistart' in candidates.json), not a walked one.
@@ -61,7 +63,11 @@ def main():
     ap.add_argument("--max-iter", type=int, default=100)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="docs/data/nonlinear_tradeoff.json")
+    ap.add_argument("--label", default=None, help="the family's name in the output (default m<fit.fixed.m>)")
     args = ap.parse_args()
+    import yaml
+
+    from msdem.fit.run import fit_settings
     from msdem.io_utils import atomic_write_json
 
     listed = {c["name"]: c for c in json.loads((Path(args.fitdir) / "candidates" / "candidates.json").read_text())}
@@ -77,8 +83,13 @@ def main():
         print(f"w {r['weight']:g}: polytype score {r['polytype_score']:.3f}, beta_100 {n['beta_100']:+.2f}, "
               f"C144 {n['C144']:.0f} GPa, RMS vs experiment {r['rms_vs_experiment_GPa']:.0f} GPa, B' {n['B_prime']:.2f} "
               f"({r['steps']} steps, best at {r['best_step']}, {r['wall_s']:.0f} s)", flush=True)
-    atomic_write_json(args.out, {"what": __doc__.splitlines()[0], "start": {"name": args.start, **start},
-                                 "config": args.config, "max_iter": args.max_iter, "walks": rows})
+    m = fit_settings(yaml.safe_load(Path(args.config).read_text()) or {})["fixed"]["m"]
+    label = args.label or f"m{m:g}"
+    out = json.loads(Path(args.out).read_text()) if Path(args.out).is_file() else {}
+    out["what"] = __doc__.splitlines()[0]
+    out.setdefault("families", {})[label] = {"m": m, "start": {"name": args.start, **start}, "config": args.config,
+                                             "max_iter": args.max_iter, "walks": rows}
+    atomic_write_json(args.out, out)
 
 
 if __name__ == "__main__":
