@@ -29,24 +29,28 @@ def _random_vibration(dem, seed=0):
     return state
 
 
+def _free_vibration(dem, steps: int, row: dict) -> dict:
+    """`row` with the outcome of `steps` Verlet steps of free vibration from random node velocities:
+    stable (and the energy ratio) or unstable (energy past 10× its start: the step and message)."""
+    state = _random_vibration(dem)
+    e0 = dem.kinetic_energy(state) + dem.strain_energy(state)
+    dem.energy_limit_J = 10.0 * e0
+    try:
+        for _ in range(steps):
+            dem.verlet_step(state)
+        row.update(stable=True, steps=steps, energy_ratio=(dem.kinetic_energy(state) + dem.strain_energy(state)) / e0)
+    except DivergenceError as exc:
+        row.update(stable=False, steps=state.step, message=str(exc))
+    return row
+
+
 def cfl_sweep(factors=(0.5, 0.8, 0.9, 0.95, 1.0, 1.05, 1.2, 1.5, 2.0), steps=2000, cells=(4, 4, 4)) -> list[dict]:
     """Free vibration from random node velocities (all modes excited) at dt = factor x the CFL estimate."""
     out = []
     for f in factors:
         mesh = box_mesh(cells, (40e-9,) * 3, periodic=(True, True, True))
         dem = DEM(mesh, LINEAR, dt_safety=f, check_cfl=False)
-        state = _random_vibration(dem)
-        e0 = dem.kinetic_energy(state) + dem.strain_energy(state)
-        dem.energy_limit_J = 10.0 * e0
-        row = {"factor": f, "dt_s": dem.dt, "dt_cfl_s": dem.dt_cfl}
-        try:
-            for _ in range(steps):
-                dem.verlet_step(state)
-            row.update(stable=True, steps=steps,
-                       energy_ratio=(dem.kinetic_energy(state) + dem.strain_energy(state)) / e0)
-        except DivergenceError as exc:
-            row.update(stable=False, steps=state.step, message=str(exc))
-        out.append(row)
+        out.append(_free_vibration(dem, steps, {"factor": f, "dt_s": dem.dt, "dt_cfl_s": dem.dt_cfl}))
     return out
 
 
@@ -62,19 +66,9 @@ def eigenvalue_limit_sweep(factors=(0.9, 0.98, 1.02, 1.1), steps=2000, meshes=No
         altitude = DEM(mesh, LINEAR).dt_cfl
         for f in factors:
             dem = DEM(mesh, LINEAR, dt_safety=f, check_cfl=False, dt_limit="eigenvalue")
-            state = _random_vibration(dem)
-            e0 = dem.kinetic_energy(state) + dem.strain_energy(state)
-            dem.energy_limit_J = 10.0 * e0
-            row = {"mesh": name, "factor": f, "dt_s": dem.dt, "dt_eigenvalue_s": dem.dt_cfl,
-                   "altitude_over_eigenvalue": altitude / dem.dt_cfl}
-            try:
-                for _ in range(steps):
-                    dem.verlet_step(state)
-                row.update(stable=True, steps=steps,
-                           energy_ratio=(dem.kinetic_energy(state) + dem.strain_energy(state)) / e0)
-            except DivergenceError as exc:
-                row.update(stable=False, steps=state.step, message=str(exc))
-            out.append(row)
+            out.append(_free_vibration(dem, steps, {"mesh": name, "factor": f, "dt_s": dem.dt,
+                                                    "dt_eigenvalue_s": dem.dt_cfl,
+                                                    "altitude_over_eigenvalue": altitude / dem.dt_cfl}))
     return out
 
 
