@@ -23,7 +23,11 @@ FIT_CHUNKS = config[
 STAB = config["stability"]
 # the nonlinear reference of the walks, the front and the screen (fit.manifold.nonlinear_reference): an input
 # where it is set (a list, empty when it is not)
-NONLINEAR_REFERENCE = [config["fit"]["manifold"]["nonlinear_reference"]] if config["fit"]["manifold"]["nonlinear_reference"] else []
+NONLINEAR_REFERENCE = (
+    [config["fit"]["manifold"]["nonlinear_reference"]]
+    if config["fit"]["manifold"]["nonlinear_reference"]
+    else []
+)
 SCENES = list(config["dem"]["scenes"])
 ENV = "../envs/msdem.yaml"
 
