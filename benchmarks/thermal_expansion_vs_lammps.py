@@ -25,14 +25,9 @@ def main():
     from msdem.sample.thermal import ThermalSettings, block_average
     from msdem.sample.thermal_expansion import zero_stress_lattice
     from msdem.sample.thermal_reference import lammps_npt_lattice_record
-    from msdem.lammps_runner import potentials_dir
-    from msdem.tersoff import PAPER_TABLE2, TersoffParams
+    from msdem.lammps_runner import shipped_potential
 
-    if args.potential == "paper_table2":
-        params = PAPER_TABLE2
-    else:
-        path, _, el = args.potential.partition(":")
-        params = TersoffParams.from_lammps(potentials_dir() / path, *([el] if el else []))
+    params = shipped_potential(args.potential)
     settings = ThermalSettings(temperature_K=args.temperature, dt_fs=1.0, damping_fs=100.0, equilibration_steps=5000,
                                production_steps=int(args.ps * 1000), record_every=5, max_blocks=20, skin_A=1.0)
     rows = []

@@ -31,17 +31,12 @@ def main():
     args = ap.parse_args()
 
     from msdem.crystal import diamond_cell, diamond_fractional
-    from msdem.lammps_runner import potentials_dir
+    from msdem.lammps_runner import shipped_potential
     from msdem.sample.thermal import ThermalSample, ThermalSettings, block_average
     from msdem.sample.thermal_reference import lammps_nvt_stress
-    from msdem.tersoff import PAPER_TABLE2, TersoffParams
     from msdem.units import EV_PER_A3_TO_GPA, KB_EV_PER_K
 
-    if args.potential == "paper_table2":
-        params = PAPER_TABLE2
-    else:
-        path, _, el = args.potential.partition(":")
-        params = TersoffParams.from_lammps(potentials_dir() / path, *([el] if el else []))
+    params = shipped_potential(args.potential)
     deformation = DEFORMATION if args.F is None else np.array([float(x) for x in args.F.replace(",", " ").split()]
                                                                    ).reshape(3, 3)
     steps = int(round(args.ps * 1000))

@@ -70,6 +70,17 @@ def potentials_dir() -> Path:
     return Path(lammps.__file__).parent / "share" / "lammps" / "potentials"
 
 
+def shipped_potential(spec: str):
+    """TersoffParams of "paper_table2" (the paper's Table 2 set) or "FILE[:ELEMENT]" from the lammps
+    wheel's potentials folder (e.g. Si.tersoff, SiCGe.tersoff:Si(C)): the benchmarks' --potential."""
+    from msdem.tersoff import PAPER_TABLE2, TersoffParams
+
+    if spec == "paper_table2":
+        return PAPER_TABLE2
+    path, _, element = spec.partition(":")
+    return TersoffParams.from_lammps(potentials_dir() / path, element or None)
+
+
 def lammps_frame(cell) -> tuple[np.ndarray, np.ndarray]:
     """(L, Q): LAMMPS's lower-triangular cell L = cell @ Q, with Q orthogonal (x_lmp = x @ Q)."""
     q, r = np.linalg.qr(np.asarray(cell, float).T)

@@ -90,6 +90,18 @@ PREDICTOR_ARRAYS = ("strain_ref", "internal_strain", "force_response")
 relaxation, Γ (N, 3, 6) and Φ (N, 3, 6) (msdem/sample/predict.py)."""
 
 
+def check_deformations(deformations, n_samples: int) -> np.ndarray:
+    """`deformations` as (n_samples, 3, 3) floats; ValueError naming the first sample with det D <= 0 (or NaN)."""
+    d = np.asarray(deformations, float).reshape(-1, 3, 3)
+    if len(d) != n_samples:
+        raise ValueError(f"{len(d)} deformation gradients for {n_samples} samples")
+    det = np.linalg.det(d)
+    bad = np.flatnonzero(~(det > 0))
+    if bad.size:
+        raise ValueError(f"sample {bad[0]}: deformation gradient has det = {det[bad[0]]:.3g} <= 0")
+    return d
+
+
 class SampleBackend(abc.ABC):
     """All atomic samples of a mesh: one rotation each, warm-started relaxations, stresses.
 
@@ -205,15 +217,8 @@ class SampleBackend(abc.ABC):
         return float(abs(np.linalg.det(self.basis)))
 
     def check_deformations(self, deformations) -> np.ndarray:
-        """The deformations as (S, 3, 3) floats; ValueError naming the first sample with det D <= 0 (or NaN)."""
-        d = np.asarray(deformations, float).reshape(-1, 3, 3)
-        if len(d) != self.n_samples:
-            raise ValueError(f"{len(d)} deformation gradients for {self.n_samples} samples")
-        det = np.linalg.det(d)
-        bad = np.flatnonzero(~(det > 0))
-        if bad.size:
-            raise ValueError(f"sample {bad[0]}: deformation gradient has det = {det[bad[0]]:.3g} <= 0")
-        return d
+        """The deformations as (S, 3, 3) floats (module function `check_deformations`)."""
+        return check_deformations(deformations, self.n_samples)
 
     def relax(self, deformations, active=None) -> Relaxation:
         """Deform every (active) sample by D, relax from its warm start, return stress and diagnostics

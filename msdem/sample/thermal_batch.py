@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from msdem.crystal import diamond_fractional
+from msdem.sample.backend import check_deformations
 from msdem.sample.thermal import ThermalSample, ThermalSettings, ThermalState
 from msdem.tersoff.params import TersoffParams
 
@@ -66,13 +67,7 @@ class ThermalBatch:
 
     def run(self, deformations, active=None) -> ThermalRun:
         """One macro step: every (active) sample's cell follows D (eq. 7), then one MD window each."""
-        d = np.asarray(deformations, float).reshape(-1, 3, 3)
-        if len(d) != self.n_samples:
-            raise ValueError(f"{len(d)} deformation gradients for {self.n_samples} samples")
-        det = np.linalg.det(d)
-        bad = np.flatnonzero(~(det > 0))
-        if bad.size:
-            raise ValueError(f"sample {bad[0]}: deformation gradient has det = {det[bad[0]]:.3g} <= 0")
+        d = check_deformations(deformations, self.n_samples)
         active = np.ones(self.n_samples, dtype=bool) if active is None else np.asarray(active, dtype=bool)
         cells = self.cells(d)
         s = self.n_samples
