@@ -38,11 +38,7 @@ def _grad_u(loss, u, grad_p):
 
 
 def _jacobian(loss, u):
-    import jax
-
-    if not hasattr(loss, "_jac_r"):
-        loss._jac_r = jax.jit(jax.jacfwd(loss.residuals))
-    return np.asarray(loss._jac_r(np.asarray(u, float)))
+    return np.asarray(loss.jacobian_jit(np.asarray(u, float)))
 
 
 def retract(loss, u, tol: float = 1e-12, max_iter: int = 30, rank_tol: float = 1e-9, fixed=None):

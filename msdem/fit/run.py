@@ -138,7 +138,12 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_f
 
             HeldOut(load_reference(fit["manifold"]["reference"]), loss.a_star,
                     nonlinear=nonlinear_entries(fit)).evaluate(PAPER_TABLE2)
+            loss.compile(("residuals_jit", "jacobian_jit", "value"), u_any)  # the walks' functions, once
 
+    # each JAX function once, here, before a worker needs it (the workers load it from the persistent cache)
+    u_any = np.array([0.5 * (lo + hi) for lo, hi in loss.u_bounds()])
+    if not starts_from:
+        loss.compile(("value_and_grad_fwd",), u_any)
     # one pool of workers for the starts and the walks (spawned once: the walks reuse the starts'
     # imports and traced loss, msdem.fit.multistart.worker_loss)
     with fit_pool(fit["workers"]) if fit["workers"] > 1 else contextlib.nullcontext() as pool:

@@ -27,10 +27,16 @@ CRYSTAL_SCENES = crystal_scene_names(
 rule crystal_reference:
     """LAMMPS curve of a single-crystal scene's crystal: uniaxial stress (tension; y, z relaxed by
     fix box/relax) or uniaxial strain (plate: the Rankine-Hugoniot input), atoms minimized.
+
+    `order` is for scheduling only: a paper-set scene's reference was ready at once and held a core,
+    so properties_paper took the other when the targets were done and the fit (2 cores) waited for
+    both (measured on a fresh clone: 22 s, one core idle for 16 of them); now all three become ready
+    together and the fit's priority goes first.
     """
     input:
         potential=scene_potential,
         config=scene_config,
+        order="results/targets/targets.json",
     output:
         "results/dem/{scene}/lammps_reference.json",
     log:

@@ -60,7 +60,10 @@ rule fit_extras:
     `order` is for scheduling only: without it this job (and fit_pareto after it, 1 core each) took a
     core whenever the screen left one free, so the screen's MD runs waited for it and the 2-thread
     paper scenes waited for fit_pareto (measured on a fresh clone: one core idle for 270 s); with it
-    both start once the paper scenes can, and those go first (their priority).
+    both start once the paper scenes can. Their priority (4) is above the scenes' (1-3): the pair is a
+    ~100 s one-core chain that the report waits for, so it runs beside the one-thread scenes from the
+    start instead of alone at the end (measured on a fresh clone: fit_pareto ran 75 s alone, one core
+    idle, while the scenes had gone first).
     """
     input:
         targets="results/targets/targets.json",
@@ -82,6 +85,7 @@ rule fit_extras:
         "results/logs/fit_extras.log",
     benchmark:
         "results/benchmarks/rules/fit_extras.tsv"
+    priority: 4  # above the scenes (see the docstring)
     conda:
         ENV
     threads: 1
@@ -105,6 +109,7 @@ rule fit_pareto:
         "results/logs/fit_pareto.log",
     benchmark:
         "results/benchmarks/rules/fit_pareto.tsv"
+    priority: 4  # the tail of fit_extras' chain, above the scenes
     conda:
         ENV
     threads: 1
