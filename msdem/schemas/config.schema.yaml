@@ -203,9 +203,10 @@ properties:
       kmesh: {type: integer, minimum: 3, default: 6, description: "n of the Γ-centred n×n×n mesh (time-reversal reduced); the k-check uses n − 2. 6: the committed record's (one SCF + stress 205-245 CPU s there, 70-95 at n = 4; measured); 4 against 2 changed C111 by 161 GPa, 6 against 4 by 41"}
       parts:
         type: array
-        items: {enum: [toec, "100", "111", "110"]}
-        default: [toec, "100", "111", "110"]
-        description: what is computed beside the equation of state, in this order (each written when done)
+        items: {enum: [toec, eos, "100", "111", "110"]}
+        default: [toec, eos, "100", "111", "110"]
+        description: "what is computed, in this order (each written when done): the third-order constants, the equation of state (B′), the uniaxial curves"
+      kmesh_fine: {type: [integer, "null"], minimum: 4, default: 8, description: "n of a finer mesh on which the third-order constants are also computed at the step h2 and the same a* (10 SCFs): their change from the kmesh values is the toec k-check, the error of the record's own mesh (kmesh against kmesh − 2 measures the coarser one's); null: that check alone"}
       steps: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 2, maxItems: 2, default: [0.01, 0.02], description: "the two Lagrangian strain steps h1, h2 = 2 h1 of the third-order constants (truncation O(h²): Richardson value beside the step change)"}
       shift_A: {type: number, exclusiveMinimum: 0, default: 0.02, description: "sublattice-shift step (Å): Γ = −W_uη/W_uu, ∂W/∂u_z for C456, the parabola of the relaxed curves"}
       conv_tol_grad: {type: number, exclusiveMinimum: 0, default: 1.0e-6, description: "SCF orbital-gradient tolerance (the stress is not variational: its error is first order in the density's; PySCF's default sqrt(conv_tol) = 3e-5)"}

@@ -39,7 +39,9 @@ def register(sub) -> None:
     r.add_argument("--cache", required=True, help="SCF cache folder")
     n = "nonlinear_references"
     add_setting(r, "--kmesh", f"{n}.kmesh", type=int, help="n of the n x n x n k-mesh (the check uses n - 2)")
-    add_setting(r, "--parts", f"{n}.parts", nargs="+", help="what to compute beside the equation of state")
+    add_setting(r, "--parts", f"{n}.parts", nargs="+", help="what to compute: toec, eos, 100, 111, 110")
+    add_setting(r, "--kmesh-fine", f"{n}.kmesh_fine", type=int,
+                help="n of the finer mesh of the third-order constants' k-check (above --kmesh)")
     add_setting(r, "--steps", f"{n}.steps", type=float, nargs=2, help="the two strain steps h1, h2 = 2 h1")
     add_setting(r, "--shift", f"{n}.shift_A", type=float, help="sublattice-shift step (Å)")
     add_setting(r, "--conv-tol-grad", f"{n}.conv_tol_grad", type=float, help="SCF orbital-gradient tolerance")
@@ -130,7 +132,8 @@ def _cmd_nonlinear(args) -> int:
                                max_volume_strain=args.volume_strain, a_guess_A=args.a_guess, bulk_guess_GPa=args.bulk_guess,
                                p_tol_GPa=args.p_tol, strains=curves,
                                parts=tuple(args.parts), check_strains=checks, k_tol_GPa=args.k_tol,
-                               k_tol_B_prime=args.k_tol_b_prime, k_tol_curve_GPa=args.k_tol_curve, experiment=exp)
+                               k_tol_B_prime=args.k_tol_b_prime, k_tol_curve_GPa=args.k_tol_curve,
+                               fine_n_k=args.kmesh_fine, experiment=exp)
     print(f"nonlinear-references: done {res['done']}, k_converged {res['k_converged']}, "
           f"{res['cost']['scf_used']} SCFs ({res['cost']['scf_computed_this_run']} computed now)")
     return 0

@@ -464,18 +464,23 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
                          n_volumes: int, max_volume_strain: float, a_guess_A: float, bulk_guess_GPa: float,
                          p_tol_GPa: float, strains: dict, parts,
                          check_strains: dict, k_tol_GPa: float, k_tol_B_prime: float, k_tol_curve_GPa: float,
-                         experiment: dict | None = None, runner=None) -> dict:
-    """The record (written to `output` after each part, so that what is done is usable): the equation of
-    state and B′, the relaxed third-order constants, the uniaxial curves of `parts`, each on the n³ mesh and
-    on the (n − 2)³ check mesh (the curves' check at `check_strains`), with the k and step changes, the
-    stress validation and the cost. `runner(setting, n_k, cache_dir, conv_tol_grad)` makes the point
-    function (tests: a model). The settings have their defaults in the config schema (nonlinear_references)."""
+                         fine_n_k: int | None = None, experiment: dict | None = None, runner=None) -> dict:
+    """The record (written to `output` after each part, so that what is done is usable): the relaxed
+    third-order constants, the equation of state and B′, the uniaxial curves, those of `parts`, each on the n³
+    mesh and on the (n − 2)³ check mesh (the curves' check at `check_strains`), with the k and step changes, the
+    stress validation and the cost. `fine_n_k` (> n): the constants at the step h2 also on that finer mesh, at
+    the same a*; their change from the n³ mesh is then the toec k-check (the error of the record's own mesh,
+    where n against n − 2 measures the coarser one's). `runner(setting, n_k, cache_dir, conv_tol_grad)` makes
+    the point function (tests: a model). The settings have their defaults in the config schema
+    (nonlinear_references)."""
     runner = runner or StressRunner
     if n_k < 3:
         raise InputError(f"nonlinear_references.kmesh: {n_k}: expected >= 3 (the check mesh is n - 2)")
-    unknown = set(parts) - {"toec", "100", "111", "110"}
+    if fine_n_k is not None and fine_n_k <= n_k:
+        raise InputError(f"nonlinear_references.kmesh_fine: {fine_n_k}: expected above kmesh ({n_k}), or null")
+    unknown = set(parts) - {"toec", "eos", "100", "111", "110"}
     if unknown:
-        raise InputError(f"nonlinear_references.parts: {sorted(unknown)}: expected toec, 100, 111 or 110")
+        raise InputError(f"nonlinear_references.parts: {sorted(unknown)}: expected toec, eos, 100, 111 or 110")
     t0 = time.perf_counter()
     main = runner(setting, n_k, cache_dir, conv_tol_grad)
     check = runner(setting, n_k - 2, cache_dir, conv_tol_grad)
@@ -486,6 +491,7 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
         "settings": {"xc": setting["xc"], "basis": setting["basis"], "pseudo": setting["pseudo"],
                      "ke_cutoff_Ha": setting["ecut"], "conv_tol_Ha": setting["conv_tol"],
                      "conv_tol_grad": conv_tol_grad, "kmesh": [n_k] * 3, "kmesh_check": [n_k - 2] * 3,
+                     **({"kmesh_fine": [fine_n_k] * 3} if fine_n_k else {}),
                      "occupations": "insulating (KRKS, doubly occupied valence bands; no smearing)",
                      "steps": list(steps), "shift_A": shift_A, "n_volumes": n_volumes,
                      "max_volume_strain": max_volume_strain, "a_guess_A": a_guess_A,
@@ -496,8 +502,9 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
         "units": {"constants": "GPa (Brugger, Lagrangian strain)", "stress": "GPa, Cauchy unless named S",
                   "lengths": "Å", "energies": "eV"},
         "temperature": "static lattice (0 K, no zero-point motion)",
-        "done": [], "left": ["reference", *(("toec_h2", "stress_energy_check", "toec_k_check", "toec", "stress_validation") if "toec" in parts
-                                            else ()), "eos",
+        "done": [], "left": ["reference", *(("toec_h2", "stress_energy_check", "toec_k_check", "toec", "stress_validation",
+                                              *(("toec_k_check_fine",) if fine_n_k else ())) if "toec" in parts
+                                            else ()), *(("eos",) if "eos" in parts else ()),
                               *(f"uniaxial_{d}" for d in ("100", "111", "110") if d in parts)],
     }
     if experiment is not None:
@@ -506,16 +513,19 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
                              "constants_GPa": experiment["constants_GPa"], "B_prime": experiment["B_prime"]}
 
     extra: list = []  # the validation's 3³ runner
+    fine = runner(setting, fine_n_k, cache_dir, conv_tol_grad) if fine_n_k and "toec" in parts else None
+    meshes_beside = [fine] if fine is not None else []
 
     def save(part):
         rec["done"].append(part)
         rec["left"] = [p for p in rec["left"] if p != part]
-        rec["cost"] = {**_cost(main, check, *extra), "wall_s_this_run": time.perf_counter() - t0,
+        rec["cost"] = {**_cost(main, check, *meshes_beside, *extra), "wall_s_this_run": time.perf_counter() - t0,
                        f"k{n_k}": _cost(main), f"k{n_k - 2}": _cost(check),
+                       **({f"k{fine_n_k}_fine": _cost(fine)} if fine is not None else {}),
                        **({"validation_k3": _cost(*extra)} if extra else {})}
         rec["k_converged"] = bool(all(v for k, v in rec.items() if k.startswith("k_ok_")))
         rec["points"] = {f"k{r.n_k}": {key: _point(r.cache.get(key)) for key in r.used}
-                         for r in (main, check) if hasattr(r, "cache")}
+                         for r in (main, check, *meshes_beside) if hasattr(r, "cache")}
         atomic_write_json(output, rec)
         log.info("nonlinear-references: %s done, %d SCFs used (%.0f CPU s)", part, rec["cost"]["scf_used"],
                  rec["cost"]["scf_used_cpu_s"])
@@ -548,6 +558,12 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
                 dk = _k_change(toec[n_k]["per_step"][h2], toec[n_k - 2]["per_step"][h2], keys)
                 rec["toec"].update(k_change_GPa=dk, k_change_at_step=h2)
                 rec["k_ok_toec"] = bool(all(abs(dk[k]) <= k_tol_GPa for k in keys))
+            if fine_n_k in toec:  # the finer mesh decides: its change is the error of the record's own mesh
+                dkf = _k_change(toec[fine_n_k]["per_step"][h2], toec[n_k]["per_step"][h2], keys)
+                rec["toec"].update(fine=toec[fine_n_k], k_change_fine_GPa=dkf,
+                                   k_check_is=(f"the {fine_n_k}³ mesh against the {n_k}³ at the step h2 = {h2}, at the "
+                                               f"same a* (k_change_GPa: {n_k}³ against {n_k - 2}³, the coarser mesh's error)"))
+                rec["k_ok_toec"] = bool(all(abs(dkf[k]) <= k_tol_GPa for k in keys))
             if "step_change" in toec[n_k]:
                 rec["toec"].update(step_change_GPa=toec[n_k]["step_change"],
                                    truncation_estimate_GPa={k: abs(v) / 3.0 for k, v in toec[n_k]["step_change"].items()})
@@ -578,6 +594,17 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
             rec["stress_validation"]["time_reversal_vs_full_mesh"] = validate_time_reversal(
                 extra[-1], a_star, strain=steps[1])
         save("stress_validation")
+        if fine is not None:
+            toec[fine_n_k] = third_order_constants(fine, a_star, steps=[steps[1]], shift_A=shift_A)
+            toec_record("toec_k_check_fine")
+    if "eos" in parts:
+        _eos_part(rec, main, check, a_star, n_k, n_volumes, max_volume_strain, k_tol_B_prime, save)
+    _curve_parts(rec, main, check, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa, save)
+    return rec
+
+
+def _eos_part(rec, main, check, a_star, n_k, n_volumes, max_volume_strain, k_tol_B_prime, save) -> None:
+    """The equation of state on both meshes, B′ from the targets' E(V) fit and its k change."""
     eos = {m.n_k: equation_of_state(m, a0_A=a_star, n_volumes=n_volumes, max_volume_strain=max_volume_strain)
            for m in (main, check)}
     rec["eos"] = {"main": eos[n_k], "check": eos[n_k - 2],
@@ -591,6 +618,9 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
     rec["k_ok_B_prime"] = bool(abs(bp_k["energy_fit"]) <= k_tol_B_prime)
     save("eos")
 
+
+def _curve_parts(rec, main, check, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa, save) -> None:
+    """The uniaxial curves of `parts` on both meshes and their k changes."""
     for d in ("100", "111", "110"):
         if d not in parts:
             continue
@@ -605,4 +635,3 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
         rec[f"uniaxial_{d}"] = {"main": c_main, "check": c_chk, "k_change_GPa": dk}
         rec[f"k_ok_uniaxial_{d}"] = bool(all(abs(v) <= k_tol_curve_GPa for v in dk.values()))
         save(f"uniaxial_{d}")
-    return rec

@@ -121,7 +121,7 @@ def test_uniaxial_curves_match_the_exact_relaxed_tersoff_curve(direction):
         assert np.max(np.abs(unrelaxed - exact)) > 0.2
 
 
-def _run(tmp_path, k_error, parts=("toec", "100")):
+def _run(tmp_path, k_error, parts=("toec", "eos", "100"), fine_n_k=None):
     def runner(setting, n_k, cache_dir, conv_tol_grad):
         return TersoffPoint(n_k=n_k, k_error=k_error)
 
@@ -131,7 +131,7 @@ def _run(tmp_path, k_error, parts=("toec", "100")):
                                    a_guess_A=a0 * 1.002, bulk_guess_GPa=100.0, p_tol_GPa=1e-4,
                                    strains={"100": [-0.05, 0.05]}, parts=parts,
                                    check_strains={"100": [0.05]}, k_tol_GPa=10.0, k_tol_B_prime=0.1,
-                                   k_tol_curve_GPa=0.2, runner=runner)
+                                   k_tol_curve_GPa=0.2, fine_n_k=fine_n_k, runner=runner)
 
 
 def test_record_k_check_passes_and_fails_on_the_model(tmp_path):
@@ -140,7 +140,8 @@ def test_record_k_check_passes_and_fails_on_the_model(tmp_path):
     ok = _run(tmp_path, 0.0)
     sv = ok["stress_validation"]["energy_difference"]
     assert abs(sv["analytic_minus_corrected_difference_GPa"]) < 2e-3  # the Tersoff stress is its energy's derivative
-    assert ok["k_converged"] and ok["done"] == ["reference", "toec_h2", "stress_energy_check", "toec_k_check", "toec", "stress_validation", "eos", "uniaxial_100"]
+    assert ok["k_converged"] and ok["done"] == ["reference", "toec_h2", "stress_energy_check", "toec_k_check", "toec",
+                                                 "stress_validation", "eos", "uniaxial_100"]
     a0 = equilibrium_lattice_constant(PAPER_TABLE2)
     assert ok["reference"]["a0_A"] == pytest.approx(a0, abs=1e-5)
     assert ok["eos"]["main"]["pressure_fit"]["a0_A"] == pytest.approx(a0, abs=2e-4)
@@ -153,6 +154,24 @@ def test_record_k_check_passes_and_fails_on_the_model(tmp_path):
     expected = 2000.0 * 2 * (1 / 36 - 1 / 16)  # ∂²(tr η)²/∂η1² = 2
     assert bad["toec"]["k_change_GPa"]["C111"] == pytest.approx(expected, abs=0.5)
     assert not bad["k_ok_toec"] and not bad["k_converged"]
+
+
+def test_the_finer_mesh_decides_the_toec_k_check(tmp_path):
+    """With kmesh_fine = 8 the constants at h2 are also computed on the 8-mesh at the same a*: their change
+    from the 6-mesh (the model's k_error·2·(1/64 − 1/36) in C111) is the check, so an error that fails
+    6 against 4 (−10.4 GPa) passes 8 against 6 (−7.3), and a larger one fails both."""
+    rec = _run(tmp_path, 300.0, parts=("toec",), fine_n_k=8)
+    assert rec["done"][-1] == "toec_k_check_fine" and "eos" not in rec["done"]
+    assert rec["toec"]["k_change_GPa"]["C111"] == pytest.approx(300.0 * 2 * (1 / 36 - 1 / 16), abs=0.1)
+    assert rec["toec"]["k_change_fine_GPa"]["C111"] == pytest.approx(300.0 * 2 * (1 / 64 - 1 / 36), abs=0.1)
+    assert rec["k_ok_toec"] and rec["settings"]["kmesh_fine"] == [8, 8, 8]
+    assert rec["cost"]["k8_fine"]["scf_used"] == 10  # the reference, the shift, 8 strains at h2
+    bad = _run(tmp_path, 600.0, parts=("toec",), fine_n_k=8)
+    assert not bad["k_ok_toec"] and not bad["k_converged"]
+    from msdem.errors import InputError
+
+    with pytest.raises(InputError, match="kmesh_fine: 6: expected above kmesh"):
+        _run(tmp_path, 0.0, parts=("toec",), fine_n_k=6)
 
 
 def test_a_rerun_reproduces_the_record_from_the_stress_runners_cache(tmp_path, monkeypatch):
@@ -170,8 +189,8 @@ def test_a_rerun_reproduces_the_record_from_the_stress_runners_cache(tmp_path, m
 
     monkeypatch.setattr(nd.StressRunner, "_scf", fake_scf)
     kw = dict(n_k=4, conv_tol_grad=1e-6, steps=[0.01, 0.02], shift_A=0.02, n_volumes=5, max_volume_strain=0.06,
-              a_guess_A=model.a0, bulk_guess_GPa=100.0, p_tol_GPa=1e-4, strains={"100": [0.05]}, parts=("toec", "100"), check_strains={"100": [0.05]},
-              k_tol_GPa=10.0, k_tol_B_prime=0.1, k_tol_curve_GPa=0.2)
+              a_guess_A=model.a0, bulk_guess_GPa=100.0, p_tol_GPa=1e-4, strains={"100": [0.05]}, parts=("toec", "eos", "100"),
+              check_strains={"100": [0.05]}, k_tol_GPa=10.0, k_tol_B_prime=0.1, k_tol_curve_GPa=0.2)
     first = nd.nonlinear_references(SETTING, tmp_path / "cache", tmp_path / "a.json", **kw)
     n_first = len(calls)
     assert n_first == first["cost"]["scf_computed_this_run"] == first["cost"]["scf_used"]
@@ -248,7 +267,7 @@ def test_a_record_replays_from_its_own_points(tmp_path, monkeypatch):
     monkeypatch.setattr(nd.StressRunner, "_scf", fake_scf)
     kw = dict(n_k=4, conv_tol_grad=1e-6, steps=[0.01, 0.02], shift_A=0.02, n_volumes=5, max_volume_strain=0.06,
               a_guess_A=model.a0 * 1.001, bulk_guess_GPa=100.0, p_tol_GPa=1e-4, strains={"100": [0.05]},
-              parts=("toec", "100"), check_strains={"100": [0.05]}, k_tol_GPa=10.0, k_tol_B_prime=0.1,
+              parts=("toec", "eos", "100"), check_strains={"100": [0.05]}, k_tol_GPa=10.0, k_tol_B_prime=0.1,
               k_tol_curve_GPa=0.2)
     first = nd.nonlinear_references(SETTING, tmp_path / "cache", tmp_path / "a.json", **kw)
     record = json.loads((tmp_path / "a.json").read_text())
@@ -281,8 +300,9 @@ def test_committed_record_replays_from_its_points_at_the_default_settings(tmp_pa
     kw = dict(n_k=n_k, conv_tol_grad=st["conv_tol_grad"], steps=st["steps"], shift_A=st["shift_A"],
               n_volumes=st["n_volumes"], max_volume_strain=st["max_volume_strain"], a_guess_A=st["a_guess_A"],
               bulk_guess_GPa=st["bulk_guess_GPa"], p_tol_GPa=st["p_tol_GPa"], strains=st["strains"],
-              parts=("toec", "100", "111", "110"), check_strains=st["check_strains"], k_tol_GPa=st["k_tol_GPa"],
-              k_tol_B_prime=st["k_tol_B_prime"], k_tol_curve_GPa=st["k_tol_curve_GPa"])
+              parts=("toec", "eos", "100", "111", "110"), check_strains=st["check_strains"], k_tol_GPa=st["k_tol_GPa"],
+              k_tol_B_prime=st["k_tol_B_prime"], k_tol_curve_GPa=st["k_tol_curve_GPa"],
+              fine_n_k=st.get("kmesh_fine", [None])[0])
     out = tmp_path / "replay.json"
     try:
         nd.nonlinear_references(SETTING, tmp_path, out, runner=lambda s, k, c, g: nd.RecordReplay(rec, k), **kw)
@@ -295,8 +315,9 @@ def test_committed_record_replays_from_its_points_at_the_default_settings(tmp_pa
             assert json.dumps(again[part], sort_keys=True) == json.dumps(rec[part], sort_keys=True), part
     if "stress_validation" in rec:
         assert again["stress_validation"]["energy_difference"] == rec["stress_validation"]["energy_difference"]
-    if "k_change_GPa" in rec.get("toec", {}):
-        assert rec["k_ok_toec"] == all(abs(v) <= st["k_tol_GPa"] for v in rec["toec"]["k_change_GPa"].values())
+    deciding = "k_change_fine_GPa" if "k_change_fine_GPa" in rec.get("toec", {}) else "k_change_GPa"
+    if deciding in rec.get("toec", {}):
+        assert rec["k_ok_toec"] == all(abs(v) <= st["k_tol_GPa"] for v in rec["toec"][deciding].values())
     assert rec["k_converged"] == all(v for k, v in rec.items() if k.startswith("k_ok_"))
     tr = rec.get("stress_validation", {}).get("time_reversal_vs_full_mesh", {})
     assert rec["cost"]["scf_used"] == sum(len(p) for p in rec["points"].values()) + len(tr.get("points", {}))
