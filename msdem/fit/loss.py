@@ -104,7 +104,6 @@ class LossFunction:
         self._index = [LAMMPS_FIELDS.index(k) for k in self.variables]
         self.value = jax.jit(self._loss)
         self.residuals_jit = jax.jit(self.residuals)
-        self.properties_jit = jax.jit(self._properties)
         self.p_of_u_jit = jax.jit(self.p_of_u)  # the parameter map compiled once (op by op it took ~0.1 s a call)
         self.p_of_u_vjp = jax.jit(lambda u, g: jax.vjp(self.p_of_u, u)[1](g)[0])
 
@@ -117,6 +116,8 @@ class LossFunction:
         self.value_and_grad_rev = jax.jit(jax.value_and_grad(self._loss))
         self.batch_value_and_grad = jax.jit(jax.vmap(lambda u: fwd(u)[::-1]))
         self.jacobian_jit = jax.jit(jax.jacfwd(self.residuals))  # dr/du: the walks' retraction, the local rank
+        # report(): the properties, residuals and loss in one compiled function (three took three compilations)
+        self.report_jit = jax.jit(lambda u: (self._properties(u), self.residuals(u), self._loss(u)))
 
     def compile(self, names, u) -> None:
         """Compile the jitted functions `names` (attributes of this loss) at the shape of `u`, here and into
@@ -176,13 +177,12 @@ class LossFunction:
 
     def report(self, u) -> dict:
         """loss, rms_rel_error over the seven properties, and the properties at a*."""
-        r = np.asarray(self.residuals_jit(np.asarray(u, float)))
-        pv = np.asarray(self.properties_jit(np.asarray(u, float)))
+        pv, r, val = (np.asarray(x) for x in self.report_jit(np.asarray(u, float)))
         rel7 = np.array([r[RESIDUAL_KEYS.index(k)] for k in PROPERTY_KEYS7])
         props = {k: float(pv[_PV_INDEX[k]]) for k in PROPERTY_KEYS7}
         props["dE_da"] = float(pv[1])
         return {
-            "loss": float(self.value(np.asarray(u, float))),
+            "loss": float(val),
             "rms_rel_error": float(np.sqrt(np.mean(rel7**2))),
             "rel_errors": {k: float(x) for k, x in zip(PROPERTY_KEYS7, rel7)},
             "properties": props,
