@@ -365,7 +365,55 @@ def table_pipeline_time(src: dict) -> str:
 
 
 
-TABLES = {"baseline": table_baseline, "default_vs_reference": table_default_vs_reference,
+def table_dft_nonlinear(src: dict) -> str:
+    """The PySCF nonlinear record (config/reference/silicon_nonlinear_pyscf.json, `msdem nonlinear-references`):
+    each second- and third-order constant with its step and k changes beside experiment, B′, the uniaxial
+    curves it holds (main and check mesh) and its cost; what the record has not reached is named."""
+    r, e = src["dft_nonlinear"], src["nonlinear_experiment"]
+    n = r["settings"]["kmesh"][0]
+    toec = r.get("toec", {})
+    fine = r["settings"].get("kmesh_fine", [None])[0]
+    cols = ["constant (GPa)", f"DFT {n}³", "step change h2 − h1"]
+    if "k_change_GPa" in toec:
+        cols.append(f"k change {n}³ − {n - 2}³")
+    if "k_change_fine_GPa" in toec:
+        cols.append(f"k change {fine}³ − {n}³")
+    cols.append("experiment (room temperature)")
+    rows = header(*cols)
+    vals = {**toec.get("second_order_GPa", {}), **toec.get("values_GPa", {})}
+    for k in ("C11", "C12", "C44", "C111", "C112", "C123", "C144", "C155", "C456"):
+        if k not in vals:
+            continue
+        cells = [k, f"{vals[k]:.1f}", f"{toec['step_change_GPa'][k]:+.1f}" if "step_change_GPa" in toec else "–"]
+        cells += [f"{toec[c][k]:+.1f}" for c in ("k_change_GPa", "k_change_fine_GPa") if c in toec]
+        exp = e["constants_GPa"].get(k, e.get("C11_GPa") if k == "C11" else None)
+        cells.append("–" if exp is None else f"{exp:.0f}")
+        rows.append("| " + " | ".join(cells) + " |")
+    out = ["\n".join(rows)]
+    if "B_prime" in r:
+        b = r["B_prime"]
+        out.append(f"B′: {b['energy_fit']:.2f} from E(V) (Birch–Murnaghan, the targets' fit), {b['pressure_fit']:.2f} "
+                   f"from P(V), {b['identity_from_toec']:.2f} from the constants' identity; k change "
+                   f"{b['k_change']['energy_fit']:+.3f} (tolerance {r['settings']['k_tol_B_prime']:g}); experiment "
+                   f"{e['B_prime']:g}.")
+    for d in ("100", "111", "110"):
+        c = r.get(f"uniaxial_{d}")
+        if c is None:
+            continue
+        chk = dict(zip(c["check"]["strain"], c["check"]["sigma_nn_GPa"]))
+        rows = header("ε", *(f"{x:+.3f}" for x in c["main"]["strain"]))
+        rows.append(f"| σ_nn {n}³ (GPa) | " + " | ".join(f"{v:.3f}" for v in c["main"]["sigma_nn_GPa"]) + " |")
+        rows.append(f"| σ_nn {n - 2}³ (GPa) | " + " | ".join(f"{chk[x]:.3f}" if x in chk else "–"
+                                                          for x in c["main"]["strain"]) + " |")
+        out.append(f"Uniaxial strain along [{d}] (F = I + ε n⊗n, Cauchy σ_nn):\n\n" + "\n".join(rows))
+    flags = ", ".join(f"{k[5:]} {'passes' if v else 'fails'}" for k, v in r.items() if k.startswith("k_ok_"))
+    cost = r["cost"]
+    out.append(f"k-checks: {flags}. Not yet computed: {', '.join(r['left']) or 'nothing'}. Cost: {cost['scf_used']} SCFs "
+               f"with their analytic stress, {cost['scf_used_cpu_s'] / 3600:.2f} CPU hours (one core), from the SCF cache.")
+    return "\n\n".join(out)
+
+
+TABLES = {"dft_nonlinear": table_dft_nonlinear, "baseline": table_baseline, "default_vs_reference": table_default_vs_reference,
           "properties": table_properties, "scenes": table_scenes,
           "grains": table_grains, "benchmarks": table_benchmarks, "fit": table_fit,
           "time_vs_error": table_time_vs_error, "slurm_run": table_slurm_run,
