@@ -137,29 +137,43 @@ def resolve_settings(raw: dict | None, where: str = "config") -> tuple[dict, dic
 
 
 class SCFCache:
-    """Energies of one setting, keyed by a geometry hash, in one JSON file rewritten atomically."""
+    """Energies of one setting, keyed by a geometry hash, in one JSON file rewritten atomically. Several
+    processes may share one file (a record's points split between two cores): a miss looks at the file
+    again, and a write merges the file's entries under a lock, so no process drops another's points."""
 
     def __init__(self, path, header: dict):
         self.path = Path(path)
         self.header = header
-        self.entries: dict = {}
-        if self.path.exists():
-            try:
-                data = json.loads(self.path.read_text())
-            except json.JSONDecodeError:
+        self.entries: dict = self._read(warn=True)
+
+    def _read(self, warn: bool = False) -> dict:
+        if not self.path.exists():
+            return {}
+        try:
+            data = json.loads(self.path.read_text())
+        except json.JSONDecodeError:
+            if warn:
                 log.warning("%s: unreadable cache, starting afresh", self.path)
-                data = {}
-            if isinstance(data, dict) and data.get("header") == header:
-                self.entries = data.get("entries", {})
-            elif data:
-                log.warning("%s: cache of another setting or version, starting afresh", self.path)
+            return {}
+        if isinstance(data, dict) and data.get("header") == self.header:
+            return data.get("entries", {})
+        if data and warn:
+            log.warning("%s: cache of another setting or version, starting afresh", self.path)
+        return {}
 
     def get(self, key):
+        if key not in self.entries:  # another process may have computed it since
+            self.entries.update(self._read())
         return self.entries.get(key)
 
     def put(self, key, record: dict) -> None:
-        self.entries[key] = record
-        atomic_write_json(self.path, {"header": self.header, "entries": self.entries})
+        import fcntl
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        with open(self.path.with_name(self.path.name + ".lock"), "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            self.entries = {**self._read(), **self.entries, key: record}
+            atomic_write_json(self.path, {"header": self.header, "entries": self.entries})
 
 
 def fft_mesh(setting: dict) -> list[int]:

@@ -252,3 +252,17 @@ def test_lda_small_setting_meets_experiment(tmp_path, request):
     again = read_targets(out)
     assert again["metadata"]["n_scf_computed"] == 0 and again["values"] == v
     write_targets(again, tmp_path / "copy.json")
+
+
+def test_two_processes_share_one_scf_cache_without_dropping_points(tmp_path):
+    """Two caches of one file (two processes splitting a record's SCFs): each sees the other's point on a miss,
+    and neither write drops the other's entries; a cache of another header ignores them."""
+    from msdem.targets.pyscf_dft import SCFCache
+
+    path, header = tmp_path / "c.json", {"setting": "a"}
+    first, second = SCFCache(path, header), SCFCache(path, header)
+    first.put("k1", {"energy_eV": 1.0})
+    second.put("k2", {"energy_eV": 2.0})  # second never read k1 before writing
+    assert second.get("k1") == {"energy_eV": 1.0} and first.get("k2") == {"energy_eV": 2.0}
+    assert set(json.loads(path.read_text())["entries"]) == {"k1", "k2"}
+    assert SCFCache(path, {"setting": "b"}).get("k1") is None
