@@ -61,7 +61,8 @@ dem:
     # (BAOAB Langevin, 0.5 ps windows, a(T) found at the start, the samples' own constants at T measured beside
     # it), and the same mesh and grains at 0 K (8-atom samples: at 0 K n = 2's stresses). The 900 K scene with
     # the default run's selected set: a(900 K) 5.46838 +- 0.00023 A, noise/signal 0.175 (limit 0.25), 21 s wall
-    # a job; a selected set whose 64-atom crystal does not hold at 900 K (the paper's Table 2) fails this scene.
+    # a job; for a selected set whose 64-atom crystal does not hold at 900 K (the paper's Table 2) the scene writes
+    # the reason instead of a result, and the report names it.
     tension_poly6_0K:   {kind: tension, cells: [1, 1, 1], size_nm: [10, 10, 10], strain_max: 2.0e-3, stabilize_steps: 4, seed: 31}
     tension_poly6_300K: {kind: tension, cells: [1, 1, 1], size_nm: [10, 10, 10], strain_max: 2.0e-3, stabilize_steps: 4, seed: 31, temperature_K: 300.0, sample_cells: 2}
     tension_poly6_900K: {kind: tension, cells: [1, 1, 1], size_nm: [10, 10, 10], strain_max: 2.0e-3, stabilize_steps: 4, seed: 31, temperature_K: 900.0, sample_cells: 2}

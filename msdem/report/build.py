@@ -182,6 +182,11 @@ def build_report(targets_path, fit_path, properties_path, reference_path, scene_
         scenes[s["scene"]] = (s, Path(d) / f"{s['scene']}.nc")
     if not scenes:
         raise InputError("--scenes: no scene folder given (the report's macroscale part needs at least one)")
+    # thermal scenes whose samples' crystal did not hold at their T: named in the thermal section, nothing to plot
+    not_held = {n: s for n, (s, _) in scenes.items() if "not_held" in s}
+    scenes = {n: v for n, v in scenes.items() if n not in not_held}
+    if not scenes:
+        raise InputError(f"--scenes: every scene's crystal failed to hold ({', '.join(not_held)}): nothing to report")
     # the scenes share the potential (its bounds and wave speeds), but for those that name the paper's set
     own = [s for s, _ in scenes.values() if s.get("scene_potential", "selected") == "selected" and "thermal" not in s] or [
         next(iter(scenes.values()))[0]]
@@ -265,9 +270,11 @@ def build_report(targets_path, fit_path, properties_path, reference_path, scene_
     summary["exact_waves"], waves_md = exact_wave_section({n: s for n, (s, _) in scenes.items()}, outdir)
     from msdem.report.thermal import thermal_section
 
-    thermal_rows, thermal_md = thermal_section({n: s for n, (s, _) in scenes.items()})
+    thermal_rows, thermal_md = thermal_section({n: s for n, (s, _) in scenes.items()}, not_held)
     if thermal_rows:
         summary["thermal"] = thermal_rows
+    if not_held:
+        summary["thermal_not_held"] = {n: s["not_held"] for n, s in not_held.items()}
     atomic_write_json(outdir / "summary.json", summary)
     text = _markdown(summary, targets, fit, props, paper_calc, macro, theory, figures,
                      fs.markdown({n: results[n] for n in finite}, finite), poly_finite)

@@ -78,10 +78,13 @@ def _pm(value, error, fmt) -> str:
     return f"{value:{fmt}}" if error is None else f"{value:{fmt}} ± {error:{fmt}}"
 
 
-def thermal_section(scenes: dict) -> tuple[dict, str]:
-    """(summary.json's `thermal` block, the report's markdown) of `thermal_rows`; empty when there is none."""
+def thermal_section(scenes: dict, not_held: dict | None = None) -> tuple[dict, str]:
+    """(summary.json's `thermal` block, the report's markdown) of `thermal_rows`; empty when there is none.
+    `not_held`: the summaries of thermal scenes whose samples' crystal did not hold at their T (msdem.scenes.run),
+    named with their reason."""
     rows = thermal_rows(scenes)
-    if not any(r["temperature_K"] > 0 for r in rows.values()):
+    not_held = not_held or {}
+    if not any(r["temperature_K"] > 0 for r in rows.values()) and not not_held:
         return {}, ""
     ln = ["", "## Thermal samples: E(T) and ν(T)", "",
           "Polycrystal tension with thermal samples (msdem/sample/thermal_backend.py: BAOAB Langevin MD of each "
@@ -109,7 +112,12 @@ def thermal_section(scenes: dict) -> tuple[dict, str]:
         ln.append(f"| {r['temperature_K']:g} | `{n}` | {r['atoms']} | {a} | {_pm(r['E_GPa'], r['E_error_GPa'], '.2f')} "
                   f"| {lin_e} | {sc_e} | {z} | {_pm(r['nu'], r['nu_error'], '.4f')} | {lin_nu} | {sc_nu} | {consts} "
                   f"| {ns} | {r['wall_s']:.1f} |")
-    missing = missing_temperatures(rows)
+    for n, s in not_held.items():
+        nh = s["not_held"]
+        ln += ["", f"**Not held at {nh['temperature_K']:g} K** (`{n}`, {nh['atoms']}-atom samples): the potential's "
+               f"crystal has no zero-stress lattice parameter there, so the scene did not run: {nh['reason']}"]
+    held_t = {s["not_held"]["temperature_K"] for s in not_held.values()}
+    missing = [t for t in missing_temperatures(rows) if t not in held_t]
     if missing:
         ln += ["", f"**No row at {', '.join(f'{t:g}' for t in missing)} K**: this run has no polycrystal tension "
                f"scene there beside its 0 K twin ({MISSING_HOW})."]

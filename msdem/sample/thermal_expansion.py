@@ -64,6 +64,11 @@ class LatticeAtT:
     tau_int_fs: tuple = ()
 
 
+class CrystalNotHeld(RuntimeError):
+    """The sample's crystal does not hold at the temperature with this potential (no zero-stress a(T)): a
+    physical outcome of the potential, which a scene reports instead of failing (msdem.scenes.run)."""
+
+
 def zero_stress_lattice(params: TersoffParams, *, cells: int, settings: ThermalSettings, a_guess_A: float,
                         seed: int, max_iterations: int, rel_tol: float) -> LatticeAtT:
     """a(T) of the n = `cells` sample at settings.temperature_K: Newton steps a ← a(1 + p/(3K)) with one
@@ -90,7 +95,7 @@ def zero_stress_lattice(params: TersoffParams, *, cells: int, settings: ThermalS
         a = new_a
         smp.deform(cells * a * np.eye(3))
     (a_first, p_first, _), (a_last, p_last, dp_last) = history[0], history[-1]
-    raise RuntimeError(f"zero_stress_lattice: no a({settings.temperature_K:g} K) of the {8 * cells ** 3}-atom sample in "
+    raise CrystalNotHeld(f"zero_stress_lattice: no a({settings.temperature_K:g} K) of the {8 * cells ** 3}-atom sample in "
                        f"{max_iterations} Newton steps: a went from {a_first:.5f} to {a_last:.5f} A while the pressure "
                        f"went from {p_first:.3g} to {p_last:.3g} +- {dp_last:.2g} GPa (a sample whose pressure stays "
                        "up as it expands is losing its crystal structure at this temperature with this potential)")

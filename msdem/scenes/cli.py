@@ -102,7 +102,9 @@ def _cmd(args) -> int:
                 traceback.print_exc()
             comm.abort(2 if isinstance(exc, (InputError, OSError)) else 1)
         raise
-    if comm.is_root:
+    if comm.is_root and "not_held" in res:
+        print(f"{args.scene}: not held at {res['not_held']['temperature_K']:g} K: {res['not_held']['reason']}")
+    elif comm.is_root:
         key = "E_GPa" if res["kind"] == "tension" else "measured_m_s"
         ranks = f", {comm.size} MPI ranks" if comm.size > 1 else ""
         print(f"{args.scene}: {key} = {res[key]:.4g} ({res['elements']} elements{ranks}, {res['wall_s']:.1f} s)")

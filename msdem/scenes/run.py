@@ -73,7 +73,13 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     mesh, rotations = setup.mesh, setup.rotations
     if vtu and comm.exchange == "halo" and comm.size > 1:
         raise InputError("--vtu: dem.parallel.exchange is 'halo', where no rank holds all vertices; use 'allreduce'")
-    law = build_sample_law(params, setup.n_elements, dem, seed, cubic, comm, a_A=props["a0"], rotations=rotations)
+    from msdem.sample.thermal_expansion import CrystalNotHeld
+
+    try:
+        law = build_sample_law(params, setup.n_elements, dem, seed, cubic, comm, a_A=props["a0"], rotations=rotations)
+    except CrystalNotHeld as exc:  # a physical outcome of the potential at T: reported, not a failed pipeline
+        return _not_held(scene, sc, dem, seed, potential, params, setup.n_elements, str(exc), outdir, comm,
+                         time.perf_counter() - t0)
     linear_mesh = linear_mesh_moduli(mesh, rotations, cubic) if sc["kind"] == "tension" else None
     thermal_record = thermal_noise_check(sc, scene, law, mesh, cubic, linear_mesh) if thermal else None
     setup_s = time.perf_counter() - t0
@@ -220,6 +226,29 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     comm.barrier()  # no rank removes its checkpoint before the outputs exist
     if ckpt is not None:
         ckpt.clear()
+    return summary
+
+
+def _not_held(scene, sc, dem, seed, potential, params, elements, reason, outdir, comm, wall_s) -> dict:
+    """The outputs of a thermal scene whose samples' crystal does not hold at its temperature (no a(T)): the
+    summary names the reason (the report's thermal section shows it), the netCDF file holds the attributes."""
+    log.warning("%s: %s", scene, reason)
+    summary = {"scene": scene, "kind": sc["kind"], "elements": int(elements), "seed": seed, "potential": str(potential),
+               "scene_potential": sc["potential"], "sample": dem["sample"], "wall_s": wall_s,
+               "not_held": {"temperature_K": float(dem["sample"]["temperature_K"]),
+                            "atoms": 8 * int(dem["sample"]["cells"]) ** 3, "reason": reason}}
+    if comm.is_root:
+        import xarray as xr
+
+        from msdem.io_utils import atomic_write_netcdf
+        from msdem.scenes.netcdf import scene_attributes
+
+        outdir = Path(outdir)
+        outdir.mkdir(parents=True, exist_ok=True)
+        attrs = scene_attributes(scene=scene, sc=sc, dem=dem, seed=seed, potential=potential, params=params)
+        atomic_write_netcdf(xr.Dataset(attrs={**attrs, "not_held": reason}), outdir / f"{scene}.nc")
+        atomic_write_json(outdir / "summary.json", summary)
+    comm.barrier()
     return summary
 
 

@@ -86,3 +86,16 @@ def test_a_thermal_scene_without_its_0K_twin_names_the_missing_0K_row():
 def test_no_thermal_scene_no_section():
     assert thermal_section({"tension_poly6_0K": _cold()}) == ({}, "")
     assert thermal_rows({}) == {}
+
+
+def test_a_900K_scene_whose_crystal_did_not_hold_is_named_with_its_reason():
+    scenes = _scenes()
+    del scenes["tension_poly6_900K"]
+    reason = "zero_stress_lattice: no a(900 K) of the 64-atom sample in 12 Newton steps"
+    held = {"tension_poly6_900K": {"kind": "tension", "not_held": {"temperature_K": 900.0, "atoms": 64,
+                                                                   "reason": reason}}}
+    rows, md = thermal_section(scenes, held)
+    assert "**Not held at 900 K** (`tension_poly6_900K`, 64-atom samples)" in md and reason in md
+    assert "No row at" not in md and "| 900 |" not in md and "`tension_poly6_300K`" in md
+    rows, md = thermal_section({"tension_poly6_0K": _cold()}, held)  # the only thermal scene did not hold
+    assert rows == {} and "**Not held at 900 K**" in md

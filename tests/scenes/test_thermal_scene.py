@@ -110,3 +110,24 @@ def test_a_1_m_s_wave_of_thermal_samples_is_refused(tmp_path, props):
     with pytest.raises(InputError, match=r"^dem\.scenes\.p: thermal stress noise .* of the signal .* GPa \(rho c v0 at "
                                          r"1 m/s, c \d+ m/s, over the 6 elements of one x-layer\)"):
         run_scene(cfg, "p", POTENTIALS["paper_table2"], tmp_path, checkpoint_every=0, properties=props)
+
+
+def test_a_scene_whose_crystal_does_not_hold_at_T_writes_its_reason(tmp_path, props, monkeypatch):
+    """No zero-stress a(T) (the potential's crystal does not hold at T) is the scene's outcome, not a failure: its
+    summary and netCDF file name the reason, and the report names it (tests/report/test_report_thermal.py)."""
+    import xarray as xr
+
+    import msdem.scenes.run as run
+    from msdem.sample.thermal_expansion import CrystalNotHeld
+
+    def no_lattice(*args, **kwargs):
+        raise CrystalNotHeld("zero_stress_lattice: no a(300 K) of the 64-atom sample in 12 Newton steps")
+
+    monkeypatch.setattr("msdem.scenes.setup.build_sample_law", no_lattice)
+    out = tmp_path / "out"
+    s = run.run_scene(_config(), "t", POTENTIALS["paper_table2"], out, properties=props)
+    assert s["not_held"] == {"temperature_K": 300.0, "atoms": 64, "reason": s["not_held"]["reason"]}
+    assert "no a(300 K)" in s["not_held"]["reason"] and "E_GPa" not in s
+    assert json.loads((out / "summary.json").read_text()) == json.loads(json.dumps(s))
+    with xr.open_dataset(out / "t.nc") as ds:
+        assert "no a(300 K)" in ds.attrs["not_held"]
