@@ -413,7 +413,33 @@ def table_dft_nonlinear(src: dict) -> str:
     return "\n\n".join(out)
 
 
-TABLES = {"dft_nonlinear": table_dft_nonlinear, "baseline": table_baseline, "default_vs_reference": table_default_vs_reference,
+def table_thermal_seeds(src: dict) -> str:
+    """benchmarks/thermal_scene.py --seeds: the thermal tension and its 0 K twin once per seed (grain orientations
+    and the samples' streams), E and ν against the same mesh's linear law and the self-consistent estimate from
+    the samples' own constants; z the difference over the stated error (combined with the estimate's)."""
+    import math
+
+    seeds = src["thermal_scene_seeds"]["result"]["seeds"]
+    rows = header("seed", "E 0 K (GPa)", "T (K)", "E (GPa)", "same mesh, own C", "(E − same mesh)/error",
+                  "self-consistent", "z", "ν", "ν same mesh", "ν self-consistent", "(ν − same mesh)/error")
+    for seed, run in seeds.items():
+        cold = run["rows"].get("tension_poly6_0K")
+        for name, r in run["rows"].items():
+            if r["temperature_K"] == 0:
+                continue
+            zm = (r["E_GPa"] - r["linear_mesh_E_GPa"]) / r["E_error_GPa"]
+            zn = (r["nu"] - r["linear_mesh_nu"]) / r["nu_error"]
+            z = (r["E_GPa"] - r["sc_E_GPa"]) / math.hypot(r["E_error_GPa"], r["sc_E_error_GPa"])
+            rows.append(f"| {seed} | {cold['E_GPa']:.2f} | {r['temperature_K']:g} | {r['E_GPa']:.2f} ± "
+                        f"{r['E_error_GPa']:.2f} | {r['linear_mesh_E_GPa']:.2f} | {zm:+.2f} | {r['sc_E_GPa']:.2f} ± "
+                        f"{r['sc_E_error_GPa']:.2f} | {z:+.2f} | {r['nu']:.4f} ± {r['nu_error']:.4f} | "
+                        f"{r['linear_mesh_nu']:.4f} | {r['sc_nu']:.4f} | {zn:+.2f} |")
+        for name, why in run["refused"].items():
+            rows.append(f"| {seed} | – | – | refused: {why} | | | | | | | | |")
+    return "\n".join(rows)
+
+
+TABLES = {"dft_nonlinear": table_dft_nonlinear, "thermal_seeds": table_thermal_seeds, "baseline": table_baseline, "default_vs_reference": table_default_vs_reference,
           "properties": table_properties, "scenes": table_scenes,
           "grains": table_grains, "benchmarks": table_benchmarks, "fit": table_fit,
           "time_vs_error": table_time_vs_error, "slurm_run": table_slurm_run,

@@ -49,6 +49,7 @@ SOURCES: dict[str, str] = {
     "nonlinear_tradeoff": "docs/data/nonlinear_tradeoff.json",  # benchmarks/nonlinear_tradeoff.py
     "nonlinear_experiment": "config/reference/silicon_nonlinear_experiment.yaml",  # the fit's nonlinear reference
     "dft_nonlinear": "config/reference/silicon_nonlinear_pyscf.json",  # msdem nonlinear-references (PySCF record)
+    "thermal_scene_seeds": "docs/data/thermal_scene_seeds.json",  # benchmarks/thermal_scene.py --seeds
     "thermal_noise": "docs/data/thermal_noise.json",  # benchmarks/thermal_noise.py --json (issue 31)
     "thermal_scene_paper": "docs/data/thermal_scene_paper.json",  # benchmarks/thermal_scene.py --json
     "thermal_scene_si": "docs/data/thermal_scene_lammps_si.json",  # the same, LAMMPS's Si.tersoff
