@@ -52,11 +52,15 @@ def thermal_rows(scenes: dict) -> dict:
                    "nu_error": s.get("nu_error"), "noise_to_signal": th["noise_to_signal"],
                    "mean_temperature_K": th["mean_temperature_K"], "wall_s": s["wall_s"]}
             if sc is not None:
+                grains = th.get("grain_sampling") or {"E_std_GPa": 0.0, "nu_std": 0.0}
                 row.update({"constants_GPa": th["constants_GPa"], "constants_error_GPa": th["constants_error_GPa"],
                             "sc_E_GPa": sc["E_GPa"], "sc_E_error_GPa": sc["E_error_GPa"], "sc_nu": sc["nu"],
                             "sc_nu_error": sc["nu_error"], "linear_mesh_E_GPa": lin["E_GPa"],
-                            "linear_mesh_nu": lin["nu"],
-                            "z_sc": (s["E_GPa"] - sc["E_GPa"]) / math.hypot(err, sc["E_error_GPa"])})
+                            "linear_mesh_nu": lin["nu"], "grain_E_std_GPa": grains["E_std_GPa"],
+                            "grain_nu_std": grains["nu_std"],
+                            "z_sc": (s["E_GPa"] - sc["E_GPa"]) / math.hypot(err, sc["E_error_GPa"], grains["E_std_GPa"])})
+                if s.get("nu_error"):
+                    row["z_sc_nu"] = (s["nu"] - sc["nu"]) / math.hypot(s["nu_error"], sc["nu_error"], grains["nu_std"])
             rows[n] = row
         elif not is_thermal(s) and _twin_key(s) in keys:
             sc = s["bounds"]["self_consistent"]
@@ -94,15 +98,21 @@ def thermal_section(scenes: dict, not_held: dict | None = None) -> tuple[dict, s
           "(isothermal C11, C12, C44 of the same samples from ±strain central differences, "
           "msdem/sample/thermal_constants.py; at 0 K the relaxed constants) and the same mesh's linear law from "
           "them. The errors are statistical (1σ): the scene's E error is the larger of the stress noise "
-          "propagated to the fit and the fit's residual error; z = (E − E_sc) / the combined error.", "",
-          "| T (K) | scene | atoms | a(T) (Å) | E (GPa) | E same mesh, C(T) | E self-consistent, C(T) | z | ν | "
-          "ν same mesh | ν self-consistent | C11, C12, C44 at T (GPa) | noise/signal | wall (s) |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "propagated to the fit and the fit's residual error. A finite random polycrystal is one draw of its "
+          "grains' orientations: 'grain sampling σ' is the spread of the same mesh's linear law with C(T) over "
+          "other draws (its error against the self-consistent estimate of an infinite one). z = (E − E_sc) / "
+          "the three combined (the samples' own error alone shows against the same mesh's linear law).", "",
+          "| T (K) | scene | atoms | a(T) (Å) | E (GPa) | E same mesh, C(T) | E self-consistent, C(T) | "
+          "grain sampling σ (E, ν) | z | ν | ν same mesh | ν self-consistent | z (ν) | C11, C12, C44 at T (GPa) | "
+          "noise/signal | wall (s) |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for n, r in rows.items():
         consts = ("0 K relaxed" if r["temperature_K"] == 0 else
                   ", ".join(_pm(r["constants_GPa"][k], r["constants_error_GPa"][k], ".1f") for k in ("C11", "C12", "C44"))
                   if "constants_GPa" in r else "not measured")
         z = f"{r['z_sc']:+.2f}" if "z_sc" in r else "–"
+        z_nu = f"{r['z_sc_nu']:+.2f}" if "z_sc_nu" in r else "–"
+        grains = (f"{r['grain_E_std_GPa']:.2f}, {r['grain_nu_std']:.4f}" if r.get("grain_E_std_GPa") else "–")
         sc_e = _pm(r["sc_E_GPa"], r["sc_E_error_GPa"] or None, ".2f") if "sc_E_GPa" in r else "–"
         sc_nu = _pm(r["sc_nu"], r["sc_nu_error"] or None, ".4f") if "sc_nu" in r else "–"
         lin_e = f"{r['linear_mesh_E_GPa']:.2f}" if "linear_mesh_E_GPa" in r else "–"
@@ -110,8 +120,8 @@ def thermal_section(scenes: dict, not_held: dict | None = None) -> tuple[dict, s
         a = _pm(r["a_A"], r["a_error_A"] or None, ".5f")
         ns = f"{r['noise_to_signal']:.3f}" if "noise_to_signal" in r else "–"
         ln.append(f"| {r['temperature_K']:g} | `{n}` | {r['atoms']} | {a} | {_pm(r['E_GPa'], r['E_error_GPa'], '.2f')} "
-                  f"| {lin_e} | {sc_e} | {z} | {_pm(r['nu'], r['nu_error'], '.4f')} | {lin_nu} | {sc_nu} | {consts} "
-                  f"| {ns} | {r['wall_s']:.1f} |")
+                  f"| {lin_e} | {sc_e} | {grains} | {z} | {_pm(r['nu'], r['nu_error'], '.4f')} | {lin_nu} | {sc_nu} "
+                  f"| {z_nu} | {consts} | {ns} | {r['wall_s']:.1f} |")
     for n, s in not_held.items():
         nh = s["not_held"]
         ln += ["", f"**Not held at {nh['temperature_K']:g} K** (`{n}`, {nh['atoms']}-atom samples): the potential's "

@@ -150,7 +150,7 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     if thermal:
         summary["thermal"] = thermal_summary(law, thermal_record, comm)
         if kind == "tension" and law.batch.settings.thermal.constants_ps > 0:
-            summary["thermal"].update(thermal_constants_record(law.batch, params, mesh, rotations, seed))
+            summary["thermal"].update(thermal_constants_record(law.batch, params, mesh, rotations, seed, sc))
     cb = monitor.summary()
     if "cauchy_born_unstable_elements" in cb:  # summed over the ranks (the first element: this rank's)
         cb["cauchy_born_unstable_elements"] = int(comm.sum(np.array([cb["cauchy_born_unstable_elements"]], float))[0])
@@ -319,11 +319,12 @@ def thermal_summary(law, record: dict, comm) -> dict:
             "unreliable_block_windows": int(parts[3]), "md_steps": int(batch.total_steps)}
 
 
-def thermal_constants_record(batch, params, mesh, rotations, seed: int) -> dict:
+def thermal_constants_record(batch, params, mesh, rotations, seed: int, sc: dict) -> dict:
     """The samples' own isothermal C11, C12, C44 at the scene's T and a(T) (msdem.sample.thermal_constants; four
     runs of equilibration_ps + constants_ps from the streams (seed + CONSTANTS_STREAM, 0..3)), and from them the
-    self-consistent estimate (with errors) and the same mesh and grains with that linear law: what the scene's
-    E and nu are judged against (issue 31)."""
+    self-consistent estimate (with errors), the same mesh and grains with that linear law, and that law's spread over
+    other orientation draws of the grains (`grain_sampling_spread`): what the scene's E and nu are judged against
+    (issue 31)."""
     from msdem.sample.thermal_constants import isothermal_constants, self_consistent_with_error
 
     cfg = batch.settings.thermal
@@ -335,7 +336,27 @@ def thermal_constants_record(batch, params, mesh, rotations, seed: int) -> dict:
     return {"constants_GPa": {k: v[0] for k, v in c.items()}, "constants_error_GPa": {k: v[1] for k, v in c.items()},
             "constants_ps": cfg.constants_ps, "constants_strain": cfg.constants_strain,
             "self_consistent": self_consistent_with_error(*cubic_t, [c[k][1] for k in ("C11", "C12", "C44")]),
-            "linear_mesh": linear_mesh_moduli(mesh, rotations, cubic_t)}
+            "linear_mesh": linear_mesh_moduli(mesh, rotations, cubic_t),
+            "grain_sampling": grain_sampling_spread(sc, mesh, cubic_t, seed)}
+
+
+GRAIN_DRAWS = 64
+GRAIN_STREAM = 3_000_017
+"""Offset of the grain-sampling draws' orientation seeds: none of a scene's own (dem.seed + its index, or its seed)."""
+
+
+def grain_sampling_spread(sc: dict, mesh, cubic_gpa, seed: int, draws: int = GRAIN_DRAWS) -> dict:
+    """The standard deviation of E and ν of the scene's mesh with the linear law `cubic_gpa` over `draws` other
+    orientation draws of its grains (seeds GRAIN_STREAM + seed·draws + k): the statistical error of a finite random
+    polycrystal against the self-consistent estimate of an infinite one, which its own orientations' linear law
+    (`linear_mesh_moduli`) is one draw of."""
+    from msdem.scenes.setup import element_rotations
+
+    rows = np.array([[m["E_GPa"], m["nu"]] for m in
+                     (linear_mesh_moduli(mesh, element_rotations(sc, mesh, GRAIN_STREAM + int(seed) * draws + k), cubic_gpa)
+                      for k in range(draws))])
+    return {"E_std_GPa": float(rows[:, 0].std(ddof=1)), "nu_std": float(rows[:, 1].std(ddof=1)), "draws": int(draws),
+            "E_mean_GPa": float(rows[:, 0].mean()), "nu_mean": float(rows[:, 1].mean())}
 
 
 CONSTANTS_STREAM = 2_000_003

@@ -52,16 +52,33 @@ def test_the_900K_row_stands_with_its_errors_beside_the_self_consistent_estimate
     assert [r["temperature_K"] for r in rows.values()] == list(EXPECTED_TEMPERATURES_K)
     assert missing_temperatures(rows) == [] and "No row at" not in md
     cells = _table_row(md, "tension_poly6_900K")
-    # T, scene, atoms, a(T), E, E same mesh, E self-consistent, z, nu, nu same mesh, nu self-consistent, C(T), n/s
+    # T, scene, atoms, a(T), E, E same mesh, E self-consistent, grain sampling, z, nu, nu same mesh,
+    # nu self-consistent, z (nu), C(T), n/s
     assert cells[0] == "900" and cells[2] == "64" and cells[3] == "5.46838 ± 0.00023"
     assert cells[4] == "155.12 ± 9.12"  # the stated error: the larger of the propagated noise and the fit's residual
-    assert cells[5] == "142.68" and cells[6] == "143.99 ± 1.13"
+    assert cells[5] == "142.68" and cells[6] == "143.99 ± 1.13" and cells[7] == "–"  # no grain sampling recorded
     z = (155.1201 - 143.9903) / math.hypot(9.1203, 1.1274)
-    assert rows["tension_poly6_900K"]["z_sc"] == pytest.approx(z, rel=1e-12) and cells[7] == f"{z:+.2f}" == "+1.21"
-    assert cells[8] == "0.2407 ± 0.0455" and cells[10] == "0.2314 ± 0.0032"
-    assert cells[11] == "147.3 ± 1.2, 60.4 ± 1.1, 71.2 ± 0.8" and cells[12] == "0.175"
+    assert rows["tension_poly6_900K"]["z_sc"] == pytest.approx(z, rel=1e-12) and cells[8] == f"{z:+.2f}" == "+1.21"
+    assert cells[9] == "0.2407 ± 0.0455" and cells[11] == "0.2314 ± 0.0032"
+    z_nu = (0.240678 - 0.231436) / math.hypot(0.045462, 0.003188)
+    assert cells[12] == f"{z_nu:+.2f}"
+    assert cells[13] == "147.3 ± 1.2, 60.4 ± 1.1, 71.2 ± 0.8" and cells[14] == "0.175"
     cold = _table_row(md, "tension_poly6_0K")  # 0 K: no statistical error, the relaxed constants' estimate
-    assert cold[0] == "0" and cold[4] == "163.25" and cold[6] == "164.72" and cold[7] == "–"
+    assert cold[0] == "0" and cold[4] == "163.25" and cold[6] == "164.72" and cold[8] == "–"
+
+
+def test_the_grain_sampling_spread_enters_the_comparison_with_the_infinite_polycrystal():
+    """A scene that recorded its grains' sampling spread (msdem.scenes.run.grain_sampling_spread) is compared with
+    the self-consistent estimate within the three errors combined; the column shows the spread."""
+    scenes = _scenes()
+    scenes["tension_poly6_900K"]["thermal"]["grain_sampling"] = {"E_std_GPa": 6.5, "nu_std": 0.012, "draws": 64}
+    rows, md = thermal_section(scenes)
+    z = (155.1201 - 143.9903) / math.hypot(9.1203, 1.1274, 6.5)
+    assert rows["tension_poly6_900K"]["z_sc"] == pytest.approx(z, rel=1e-12)
+    cells = _table_row(md, "tension_poly6_900K")
+    assert cells[7] == "6.50, 0.0120" and cells[8] == f"{z:+.2f}"
+    z_nu = (0.240678 - 0.231436) / math.hypot(0.045462, 0.003188, 0.012)
+    assert rows["tension_poly6_900K"]["z_sc_nu"] == pytest.approx(z_nu, rel=1e-12)
 
 
 def test_a_missing_900K_scene_is_named_not_dropped():

@@ -91,7 +91,10 @@ def test_report_section_pairs_the_thermal_scene_with_its_0K_twin(killed, tmp_pat
     th, r = first["thermal"], rows["t300"]
     assert r["sc_E_GPa"] == th["self_consistent"]["E_GPa"] and r["linear_mesh_E_GPa"] == th["linear_mesh"]["E_GPa"]
     err = stated_error(first)
-    assert r["z_sc"] == pytest.approx((first["E_GPa"] - r["sc_E_GPa"]) / (err ** 2 + r["sc_E_error_GPa"] ** 2) ** 0.5)
+    grains = th["grain_sampling"]  # the six-element mesh's spread over orientation draws, in the combined error
+    assert grains["draws"] == 64 and grains["E_std_GPa"] > 1.0
+    assert r["z_sc"] == pytest.approx((first["E_GPa"] - r["sc_E_GPa"])
+                                      / (err ** 2 + r["sc_E_error_GPa"] ** 2 + grains["E_std_GPa"] ** 2) ** 0.5)
     assert rows["t0"]["linear_mesh_E_GPa"] == cold["linear_mesh"]["E_GPa"]
     # the samples' own constants soften with T: C11 at 300 K below the 0 K relaxed one
     assert th["constants_GPa"]["C11"] < crystal_properties(POTENTIALS["paper_table2"])["C11"]
@@ -131,3 +134,20 @@ def test_a_scene_whose_crystal_does_not_hold_at_T_writes_its_reason(tmp_path, pr
     assert json.loads((out / "summary.json").read_text()) == json.loads(json.dumps(s))
     with xr.open_dataset(out / "t.nc") as ds:
         assert "no a(300 K)" in ds.attrs["not_held"]
+
+
+def test_grain_sampling_spread_vanishes_for_an_isotropic_crystal():
+    """The spread of the same mesh's linear law over orientation draws (the finite polycrystal's error against
+    the self-consistent estimate) is zero for an isotropic crystal (C11 − C12 = 2 C44: every draw is the same
+    body) and several GPa for silicon's anisotropy on the six-element mesh."""
+    from msdem.dem.parallel import SerialComm
+    from msdem.scenes.run import grain_sampling_spread
+    from msdem.scenes.setup import scene_setup
+    from msdem.scenes.spec import dem_settings
+
+    sc = dem_settings(_config())["scenes"]["t"]
+    mesh = scene_setup(sc, 3, SerialComm(), "allreduce").mesh
+    iso = grain_sampling_spread(sc, mesh, (165.0, 65.0, 50.0), seed=3, draws=8)
+    assert iso["E_std_GPa"] < 1e-6 and iso["nu_std"] < 1e-9
+    si = grain_sampling_spread(sc, mesh, (160.1, 63.0, 77.5), seed=3, draws=16)
+    assert si["E_std_GPa"] > 2.0 and si["nu_std"] > 0.005 and si["draws"] == 16
