@@ -52,6 +52,9 @@ def test_resumed_thermal_scene_equals_the_uninterrupted_one(tmp_path, killed, pr
     assert th["temperature_K"] == 300.0 and th["atoms"] == 64 and th["a_T_A"] > first["a0_A"]
     assert abs(th["mean_temperature_K"] - 300.0) < 30.0 and th["windows"] == 6 * 13
     assert first["E_error_GPa"] > 0 and 0 < th["noise_to_signal"] < th["max_noise_to_signal"]
+    from msdem.sample import thermal_backend
+
+    thermal_backend._LATTICE_CACHE.clear()  # as a new process after a kill: a(T) found again from its seeded stream
     second = run.run_scene(*args, checkpoint_every=5, resume=True, properties=props)
     assert second["resumed_from_step"] == 10
     rows, ok = compare_exact(second, first)
