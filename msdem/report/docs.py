@@ -63,6 +63,7 @@ SOURCES: dict[str, str] = {
     "thermal_elastic_900K": "docs/data/thermal_elastic_900K.json",  # the same, 900 K, the selected set
     "thermal_vs_lammps": "docs/data/thermal_vs_lammps.json",  # benchmarks/thermal_vs_lammps.py --json
     "thermal_vs_lammps_csvr_seeds": "docs/data/thermal_vs_lammps_csvr_seeds.json",  # the same, csvr, three seeds
+    "thermal_vs_lammps_nose_hoover": "docs/data/thermal_vs_lammps_nose_hoover.json",  # the same, fix nvt
 }
 #: the rendered docs: docs/templates/<name>.md.in -> this path (relative to the repository root)
 DOCS: dict[str, str] = {"results": "docs/results.md", "performance": "docs/performance.md", "README": "README.md"}

@@ -2,7 +2,8 @@
 
 The same cell, atoms, potential, temperature and time step as msdem/sample/thermal.py, run by LAMMPS
 (`fix nve` + `fix langevin T T damp seed zero yes`, or `fix nve` + `fix temp/csvr T T damp seed`,
-Bussi's thermostat, as a second, differently thermostatted reference), its instantaneous pressure tensor
+Bussi's thermostat, or `fix nvt temp T T damp`, a Nosé–Hoover chain: differently thermostatted references,
+the last two global), its instantaneous pressure tensor
 (`compute pressure thermo_temp`: virial and kinetic parts) recorded every `record_every` steps and
 block-averaged by the same `block_average`; stress = −P in our frame, tension positive.
 """
@@ -19,7 +20,7 @@ from msdem.sample.thermal import BlockAverage, block_average, voigt_to_tensor
 from msdem.tersoff.params import TersoffParams
 from msdem.units import BAR_TO_GPA
 
-THERMOSTATS = ("langevin", "csvr")
+THERMOSTATS = ("langevin", "csvr", "nose-hoover")
 
 
 def lammps_nvt_record(params: TersoffParams, positions_A, cell_A, *, temperature_K: float, dt_fs: float,
@@ -37,12 +38,12 @@ def lammps_nvt_record(params: TersoffParams, positions_A, cell_A, *, temperature
             out = Path(tmp) / "record.txt"
             t = float(temperature_K)
             damp = float(damping_fs) * 1e-3
-            fix = (f"fix lang all langevin {t!r} {t!r} {damp!r} {int(seed)} zero yes" if thermostat == "langevin"
-                   else f"fix csvr all temp/csvr {t!r} {t!r} {damp!r} {int(seed)}")
+            fix = {"langevin": f"fix integ all nve\nfix lang all langevin {t!r} {t!r} {damp!r} {int(seed)} zero yes",
+                   "csvr": f"fix integ all nve\nfix csvr all temp/csvr {t!r} {t!r} {damp!r} {int(seed)}",
+                   "nose-hoover": f"fix integ all nvt temp {t!r} {t!r} {damp!r}"}[thermostat]  # NH integrates itself
             lmp.commands_string(f"""
                 timestep {float(dt_fs) * 1e-3!r}
                 velocity all create {t!r} {int(seed) + 1} mom yes rot no dist gaussian
-                fix integ all nve
                 {fix}
                 run {int(equilibration_steps)}
                 compute pt all pressure thermo_temp
