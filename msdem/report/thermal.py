@@ -57,7 +57,8 @@ def thermal_rows(scenes: dict) -> dict:
                             "sc_E_GPa": sc["E_GPa"], "sc_E_error_GPa": sc["E_error_GPa"], "sc_nu": sc["nu"],
                             "sc_nu_error": sc["nu_error"], "linear_mesh_E_GPa": lin["E_GPa"],
                             "linear_mesh_nu": lin["nu"], "grain_E_std_GPa": grains["E_std_GPa"],
-                            "grain_nu_std": grains["nu_std"],
+                            "grain_nu_std": grains["nu_std"], "grain_E_mean_GPa": grains.get("E_mean_GPa"),
+                            "grain_nu_mean": grains.get("nu_mean"),
                             "z_sc": (s["E_GPa"] - sc["E_GPa"]) / math.hypot(err, sc["E_error_GPa"], grains["E_std_GPa"])})
                 if s.get("nu_error"):
                     row["z_sc_nu"] = (s["nu"] - sc["nu"]) / math.hypot(s["nu_error"], sc["nu_error"], grains["nu_std"])
@@ -99,11 +100,12 @@ def thermal_section(scenes: dict, not_held: dict | None = None) -> tuple[dict, s
           "msdem/sample/thermal_constants.py; at 0 K the relaxed constants) and the same mesh's linear law from "
           "them. The errors are statistical (1σ): the scene's E error is the larger of the stress noise "
           "propagated to the fit and the fit's residual error. A finite random polycrystal is one draw of its "
-          "grains' orientations: 'grain sampling σ' is the spread of the same mesh's linear law with C(T) over "
-          "other draws (its error against the self-consistent estimate of an infinite one). z = (E − E_sc) / "
+          "grains' orientations: 'grain sampling' is the mean ± spread of the same mesh's linear law with C(T) over "
+          "other draws (the spread: its error against the self-consistent estimate of an infinite one; the mean's "
+          "offset from that estimate: the mesh's own bias, one element per grain). z = (E − E_sc) / "
           "the three combined (the samples' own error alone shows against the same mesh's linear law).", "",
           "| T (K) | scene | atoms | a(T) (Å) | E (GPa) | E same mesh, C(T) | E self-consistent, C(T) | "
-          "grain sampling σ (E, ν) | z | ν | ν same mesh | ν self-consistent | z (ν) | C11, C12, C44 at T (GPa) | "
+          "grain sampling (E, ν) | z | ν | ν same mesh | ν self-consistent | z (ν) | C11, C12, C44 at T (GPa) | "
           "noise/signal | wall (s) |",
           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for n, r in rows.items():
@@ -112,7 +114,8 @@ def thermal_section(scenes: dict, not_held: dict | None = None) -> tuple[dict, s
                   if "constants_GPa" in r else "not measured")
         z = f"{r['z_sc']:+.2f}" if "z_sc" in r else "–"
         z_nu = f"{r['z_sc_nu']:+.2f}" if "z_sc_nu" in r else "–"
-        grains = (f"{r['grain_E_std_GPa']:.2f}, {r['grain_nu_std']:.4f}" if r.get("grain_E_std_GPa") else "–")
+        grains = (f"{r['grain_E_mean_GPa']:.2f} ± {r['grain_E_std_GPa']:.2f}, {r['grain_nu_mean']:.4f} ± "
+                  f"{r['grain_nu_std']:.4f}" if r.get("grain_E_std_GPa") else "–")
         sc_e = _pm(r["sc_E_GPa"], r["sc_E_error_GPa"] or None, ".2f") if "sc_E_GPa" in r else "–"
         sc_nu = _pm(r["sc_nu"], r["sc_nu_error"] or None, ".4f") if "sc_nu" in r else "–"
         lin_e = f"{r['linear_mesh_E_GPa']:.2f}" if "linear_mesh_E_GPa" in r else "–"

@@ -71,12 +71,13 @@ def test_the_grain_sampling_spread_enters_the_comparison_with_the_infinite_polyc
     """A scene that recorded its grains' sampling spread (msdem.scenes.run.grain_sampling_spread) is compared with
     the self-consistent estimate within the three errors combined; the column shows the spread."""
     scenes = _scenes()
-    scenes["tension_poly6_900K"]["thermal"]["grain_sampling"] = {"E_std_GPa": 6.5, "nu_std": 0.012, "draws": 64}
+    scenes["tension_poly6_900K"]["thermal"]["grain_sampling"] = {"E_std_GPa": 6.5, "nu_std": 0.012, "draws": 64,
+                                                                  "E_mean_GPa": 146.2, "nu_mean": 0.2301}
     rows, md = thermal_section(scenes)
     z = (155.1201 - 143.9903) / math.hypot(9.1203, 1.1274, 6.5)
     assert rows["tension_poly6_900K"]["z_sc"] == pytest.approx(z, rel=1e-12)
     cells = _table_row(md, "tension_poly6_900K")
-    assert cells[7] == "6.50, 0.0120" and cells[8] == f"{z:+.2f}"
+    assert cells[7] == "146.20 ± 6.50, 0.2301 ± 0.0120" and cells[8] == f"{z:+.2f}"
     z_nu = (0.240678 - 0.231436) / math.hypot(0.045462, 0.003188, 0.012)
     assert rows["tension_poly6_900K"]["z_sc_nu"] == pytest.approx(z_nu, rel=1e-12)
 
