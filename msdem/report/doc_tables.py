@@ -408,7 +408,10 @@ def table_dft_nonlinear(src: dict) -> str:
         out.append(f"Uniaxial strain along [{d}] (F = I + ε n⊗n, Cauchy σ_nn):\n\n" + "\n".join(rows))
     flags = ", ".join(f"{k[5:]} {'passes' if v else 'fails'}" for k, v in r.items() if k.startswith("k_ok_"))
     cost = r["cost"]
-    out.append(f"k-checks: {flags}. Not yet computed: {', '.join(r['left']) or 'nothing'}. Cost: {cost['scf_used']} SCFs "
+    missing = [*r["left"], *(f"uniaxial_{d}" for d in ("100", "111", "110")
+                             if f"uniaxial_{d}" not in r and f"uniaxial_{d}" not in r["left"]),
+               *(() if "eos" in r or "eos" in r["left"] else ("eos",))]
+    out.append(f"k-checks: {flags}. Not yet computed: {', '.join(missing) or 'nothing'}. Cost: {cost['scf_used']} SCFs "
                f"with their analytic stress, {cost['scf_used_cpu_s'] / 3600:.2f} CPU hours (one core), from the SCF cache.")
     return "\n\n".join(out)
 
