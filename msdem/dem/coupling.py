@@ -18,7 +18,8 @@
   more than `tol`. Pure rotations never trigger a relaxation.
 - `shared` (issue 34): one response database of exact relaxed states for all elements of the crystal and
   potential (msdem/dem/response_db.py), keyed by the canonical lattice-frame Green–Lagrange strain; an
-  element takes the first-order prediction s_i + K_i·Δx of its nearest stored state i when the
+  element takes the first-order prediction s_i + K_i·Δx of a stored state i (the one it was last
+  predicted from while that state's estimate holds, else the nearest: `_sources`) when the
   estimated error a_i·|Δx|² (a_i measured) is at most `tol` × the larger of its predicted stress and
   predicted stress step, otherwise its sample is relaxed exactly (warm-started from its own last
   relaxation) and the result stored. Within one macro step the rejected elements are relaxed in
@@ -321,7 +322,7 @@ class SampleLaw:
             m = cand.size
             pred, w, scale, dx, ok = np.empty((m, 6)), np.empty(m), np.empty(m), np.empty((m, 6)), np.empty(m, bool)
             if m:
-                j = db.nearest(x[cand])[0]
+                j = self._sources(x, sel, cand) if rnd == 0 else db.nearest(x[cand])[0]
                 predict(np.ascontiguousarray(x[cand]), j, db.strain, db.stress, db.energy, db.tangent, db.curvature,
                         tol, pred, w, scale, dx, ok)
             else:
@@ -355,6 +356,27 @@ class SampleLaw:
             cauchy(d_sel[r], q_sel[r], np.ascontiguousarray(p[r]), np.ascontiguousarray(s_c[r]), out)
             self.last_stress[sel[r]] = out
         return self.last_stress.copy()
+
+    def _sources(self, x, sel, cand) -> np.ndarray:
+        """The state each candidate sel[cand] is predicted from in a macro step's first round: the one its
+        last stress came from while that state's estimate still holds there, else the nearest. The
+        hysteresis keeps an element's stress continuous in D while it moves about the boundary between two
+        states' regions: with the nearest alone, each crossing jumped by up to tol × |σ|, and a damped
+        quasi-static increment near such a boundary did not settle in 5000 steps (the 48-element ±5 %
+        tension at FIRE dt0 = 2 fs)."""
+        db, m = self.db, cand.size
+        j = self.source[sel[cand]].copy()  # -1: the element's own relaxation, or none yet
+        held = np.flatnonzero(j >= 0)
+        if held.size:
+            k = held.size
+            pred, w, scale, dx, ok = np.empty((k, 6)), np.empty(k), np.empty(k), np.empty((k, 6)), np.empty(k, bool)
+            predict(np.ascontiguousarray(x[cand[held]]), j[held], db.strain, db.stress, db.energy, db.tangent,
+                    db.curvature, self.tol, pred, w, scale, dx, ok)
+            j[held[~ok]] = -1
+        need = np.flatnonzero(j < 0)
+        if need.size:
+            j[need] = db.nearest(x[cand[need]])[0]
+        return j
 
     @staticmethod
     def _cover(x, radius2) -> np.ndarray:

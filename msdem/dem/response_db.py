@@ -21,7 +21,8 @@ instability) is path dependent: it is never stored, and its element is relaxed e
 
 Each state i holds its strain x_i (Mandel 6-vector of the canonical E'), its exact relaxed stress s_i
 (Mandel S', Pa), its energy w_i (J per m³ of reference volume, from the relaxed state at E' = 0), a
-tangent K_i (6×6, dS'/dE') and a curvature a_i (Pa): the prediction at x from the nearest state,
+tangent K_i (6×6, dS'/dE') and a curvature a_i (Pa): the prediction at x from a state i (an element's
+last source while its estimate holds, else the nearest: `SampleLaw._sources`),
 s ≈ s_i + K_i·(x − x_i), is trusted while its estimated error a_i·|x − x_i|² is at most `tol` times
 the element's stress. State 0 is the relaxed lattice at E' = 0 with the exact tangent (the relaxed
 cubic C); every other state's tangent is its parent's (the state its element was predicted from)

@@ -150,6 +150,52 @@ def test_shared_is_objective():
     assert law.relaxations == relaxed
 
 
+def test_shared_keeps_its_source_across_a_boundary(monkeypatch):
+    """Two stored states A and B whose first-order predictions disagree by J (|J| = 1e-3 |s|, a stand-in for
+    the curvature) and an element moving to and fro by ±1e-6 strain across the midpoint between them: it
+    keeps B, the state it was predicted from, while B's estimate holds, so its stress moves by K·ΔE only
+    (continuous). The nearest state alone (the rule before) flips between B and A and the stress jumps by
+    |J| at each crossing: a damped quasi-static increment near such a boundary did not settle."""
+    from msdem.dem.response_db import keys
+
+    law = _law("shared", n=1, tol=1e-2)
+    q = law.batch.rotations[:1].copy()
+    e1 = np.diag([0.03, -0.01, -0.005]) + 0.002 * (np.ones((3, 3)) - np.eye(3))
+
+    def deformation(t):
+        lam, v = np.linalg.eigh(np.eye(3) + 2 * t * e1)
+        return q @ ((v * np.sqrt(lam)) @ v.T) @ np.transpose(q, (0, 2, 1))
+
+    x = np.empty((2, 6))
+    keys(np.concatenate([deformation(1.0), deformation(1.2)]), np.concatenate([q, q]), x, np.empty((2, 3, 3)))
+    db = law.db
+    k0 = db.tangent[0].copy()
+    s = x @ k0.T
+    jump = 1e-3 * np.linalg.norm(s[1]) * np.array([1.0, -1.0, 0.5, 0.0, 0.3, 0.0]) / np.linalg.norm([1, 1, .5, 0, .3, 0])
+    s[1] += jump
+    db.add(x, s, np.zeros(2), np.stack([k0, k0]), np.zeros(2), np.zeros(2, bool))  # states 1 (A) and 2 (B)
+    db.curvature[0] = 1e30  # state 0 never serves here
+
+    def run():
+        out = []
+        for t in (1.1 + 1e-6, 1.1 - 1e-6, 1.1 + 1e-6, 1.1 - 1e-6):
+            out.append((law.stress(deformation(t))[0], int(law.source[0])))
+        return out
+
+    got = run()
+    assert [src for _, src in got] == [2, 2, 2, 2] and law.relaxations == 0, got
+    scale = np.linalg.norm(got[0][0])
+    steps = [np.linalg.norm(b[0] - a[0]) / scale for a, b in zip(got, got[1:])]
+    assert max(steps) < 1e-4, steps  # K·ΔE: 2e-6 strain against 3 % (|J| would be 1e-3)
+    # the nearest alone: the source flips at every crossing and the stress jumps by about |J|
+    monkeypatch.setattr(law, "_sources", lambda x, sel, cand: law.db.nearest(x[cand])[0])
+    law.d_seen[:] = np.eye(3)  # re-evaluate the same path
+    flip = run()
+    assert [src for _, src in flip] == [2, 1, 2, 1], flip
+    jumps = [np.linalg.norm(b[0] - a[0]) / scale for a, b in zip(flip, flip[1:])]
+    assert min(jumps) > 5e-4, jumps
+
+
 def test_shared_state_resumes_bit_for_bit():
     """Half the finite-strain path, state_dict pickled, a fresh law loads it and goes on: every later stress
     and energy equals the uninterrupted law's exactly, and so do the database's states."""

@@ -39,7 +39,7 @@ CUBIC_GPA = (142.5, 75.6, 69.0)  # C11, C12, C44: only the law's wave speed uses
 cuda = None  # numba.cuda in the child
 SWITCH_INTERVAL_S = 1e-4  # the simulator runs one Python thread per CUDA thread; 5 ms GIL slices idle it
 CASES = ("interface", "relax", "save_restore", "checkpoint", "checkpoint_enlarged", "law_adaptive", "law_tangent",
-         "predict")
+         "law_shared", "predict")
 
 
 def rel_diff(a, b) -> float:
@@ -66,7 +66,7 @@ def _make(cls, n=2, max_steps=12, **kw):
     from msdem.tersoff import PAPER_TABLE2
 
     rots, _ = _inputs(n)
-    settings = SampleSettings.from_config(cells=1, fmax_eV_A=1e-6, max_steps=max_steps, **kw)
+    settings = SampleSettings.from_config(**{"cells": 1, "fmax_eV_A": 1e-6, "max_steps": max_steps, **kw})
     response = strain_response(PAPER_TABLE2, 1, A_A) if settings.needs_response else None
     return cls(PAPER_TABLE2, rots, settings, a_A=A_A, seed=0, sample_ids=None, response=response)
 
@@ -255,6 +255,42 @@ def case_law_tangent(cls, exact):
             "positions_after": frac.tolist()}
 
 
+def case_law_shared(cls, exact):
+    """`dem.coupling.mode: shared` on the back end (issue 34): its relaxations store states, a small step is
+    served from the table, a step past its estimate is relaxed and stored, and a law resumed from the
+    pickled state gives the same stresses, energies and table. Only converged relaxations are stored, so
+    the tolerance is one the simulator reaches in a few FIRE steps (1e-2 eV/Å: 15-16 steps at 2 % strain)."""
+    from msdem.dem.coupling import SampleLaw
+
+    def law():
+        return SampleLaw(_make(cls, max_steps=20, fmax_eV_A=1e-2, fmax_rel=None), CUBIC_GPA, mode="shared", tol=1e-3)
+
+    a = law()
+    rng = np.random.default_rng(8)
+    sym = rng.uniform(-1, 1, size=(3, 3))
+    sym = 0.5 * (sym + sym.T)
+    d1 = np.broadcast_to(np.eye(3) + 2e-2 * sym, (2, 3, 3)).copy()  # beyond the prior's estimate: relaxed, stored
+    s1 = a.stress(d1)
+    n1 = a.relaxations
+    assert n1 >= 1 and a.db.n == 1 + n1, (n1, a.db.n)
+    d2 = d1 + 1e-6 * np.eye(3)  # a step within the estimate of the stored states: predicted, no relaxation
+    s2 = a.stress(d2)
+    assert a.relaxations == n1 and np.all(a.source >= 0), (a.relaxations, a.source)
+    state = pickle.loads(pickle.dumps(a.state_dict()))
+    b = law()
+    b.load_state_dict(state)
+    d3 = d1 + 3e-2 * sym[::-1]  # far: relaxed again, on both
+    s3, s3_b = a.stress(d3), b.stress(d3)
+    r = _same(s3_b, s3, exact, "shared law: stress after load_state_dict")
+    _same(b.energy_density(d3), a.energy_density(d3), exact, "shared law: energy after load_state_dict")
+    assert b.relaxations == a.relaxations > n1 and b.db.n == a.db.n
+    _same(b.db.stress[: b.db.n], a.db.stress[: a.db.n], exact, "shared law: the table after load_state_dict")
+    return {"stress_Pa": s1.tolist(), "stress2_Pa": s2.tolist(), "stress3_Pa": s3.tolist(),
+            "db_stress_Pa": a.db.stress[: a.db.n].tolist(), "db_strain": a.db.strain[: a.db.n].tolist(),
+            "energy_J_m3": a.energy_density(d3).tolist(), "loaded_vs_original": r,
+            "relaxations": a.relaxations}
+
+
 def case_predict(cls, exact):
     """The warm start moved by Γ : ΔE' (max_steps = 0 keeps it as predicted) and the relative tolerance."""
     from msdem.sample.predict import green_lagrange_lattice, voigt
@@ -380,6 +416,7 @@ CROSS = {  # case: the results that must agree between the back ends (CUDA again
     "checkpoint_enlarged": ("stress_GPa",),
     "law_adaptive": ("tangent_Pa", "stress_Pa", "stress2_Pa", "energy_J_m3", "e0"),
     "law_tangent": ("tangent_Pa", "stress_Pa", "energy_J_m3", "positions_after"),
+    "law_shared": ("stress_Pa", "stress2_Pa", "stress3_Pa", "db_stress_Pa", "db_strain", "energy_J_m3"),
     "predict": ("positions_A", "affine_force_eV_per_A"),
 }
 
@@ -391,7 +428,7 @@ def test_cuda_gives_the_cpu_numbers(suite, case):
         pytest.fail(f"{case} failed on a back end (see test_backend_conforms)")
     for key in CROSS[case]:
         assert rel_diff(cuda[key], cpu[key]) < REL, (case, key, rel_diff(cuda[key], cpu[key]))
-    for key in ("steps", "steps2"):
+    for key in ("steps", "steps2", "relaxations"):
         if key in cpu:
             assert cuda[key] == cpu[key], (case, key)
 
