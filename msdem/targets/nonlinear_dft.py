@@ -182,6 +182,14 @@ class StressRunner:
         dm0 = (self._dm if not full_mesh and self._dm is not None
                and np.shape(self._dm) == (n_ibz, cell.nao, cell.nao) else None)
         energy = mf.kernel(dm0)
+        if not mf.converged and dm0 is not None:
+            log.warning("SCF k%d %s did not converge in %d cycles from the previous density; retrying from the "
+                        "atomic guess", self.n_k, label, mf.max_cycle)
+            energy = mf.kernel()
+        if not mf.converged:
+            log.warning("SCF k%d %s did not converge; retrying with second-order SCF", self.n_k, label)
+            mf = mf.newton()
+            energy = mf.kernel(mf.make_rdm1())
         if not mf.converged:
             raise RuntimeError(f"PySCF SCF did not converge: nonlinear k{self.n_k} {label}")
         t_scf = time.perf_counter() - t0
@@ -193,7 +201,7 @@ class StressRunner:
             stress = tr_reduced_stress(mf, kpts) * HARTREE2EV / BOHR**3 * EV_PER_A3_TO_GPA
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         log.info("SCF+stress k%d %s: E = %.8f eV, sigma diag %s GPa, %d cycles, %.0f s (SCF %.0f s), CPU %.0f s",
-                 self.n_k, label, energy * HARTREE2EV, np.round(np.diag(stress), 4).tolist(), mf.cycles, wall, t_scf, cpu)
+                 self.n_k, label, energy * HARTREE2EV, np.round(np.diag(stress), 4).tolist(), getattr(mf, "cycles", -1), wall, t_scf, cpu)
         return {"label": label, "energy_eV": float(energy) * HARTREE2EV, "stress_GPa": stress.tolist(),
                 "cycles": int(getattr(mf, "cycles", -1)), "nk_ibz": int(n_ibz), "wall_s": wall,
                 "scf_wall_s": t_scf, "cpu_s": cpu, "cell_A": np.asarray(cell_A).tolist(),
@@ -343,7 +351,9 @@ def uniaxial_curve(point, a_A: float, direction: str, strains, *, gamma_A: float
     line = {"100": None, "111": n, "110": np.array([0.0, 0.0, 1.0])}[direction]
     out = {"strain": [], "sigma_nn_GPa": [], "sigma_cauchy_GPa": [], "u_A": [], "n_points": []}
     done: dict = {0.0: 0.0}  # ε -> relaxed shift along the line (the unstrained crystal: 0)
-    order = sorted(strains, key=abs)  # from small |ε| outwards: each prediction from its side's last two
+    # from small |ε| outwards, one side after the other: each prediction from its side's last two, and each
+    # SCF's starting density from its neighbour on the same side (a +10 % density did not converge at −10 %)
+    order = sorted(strains, key=lambda e: (e < 0, abs(e)))
     rows = {}
     for eps in order:
         f = np.eye(3) + eps * np.outer(n, n)
@@ -468,9 +478,9 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
     """The record (written to `output` after each part, so that what is done is usable): the relaxed
     third-order constants, the equation of state and B′, the uniaxial curves, those of `parts`, each on the n³
     mesh and on the (n − 2)³ check mesh (the curves' check at `check_strains`), with the k and step changes, the
-    stress validation and the cost. `fine_n_k` (> n): the constants at the step h2 also on that finer mesh, at
-    the same a*; their change from the n³ mesh is then the toec k-check (the error of the record's own mesh,
-    where n against n − 2 measures the coarser one's). `runner(setting, n_k, cache_dir, conv_tol_grad)` makes
+    stress validation and the cost. `fine_n_k` (> n): the constants at the step h2, and the curves at their
+    check strains, also on that finer mesh, at the same a*; their change from the n³ mesh is then the k-check
+    (the error of the record's own mesh, where n against n − 2 measures the coarser one's). `runner(setting, n_k, cache_dir, conv_tol_grad)` makes
     the point function (tests: a model). The settings have their defaults in the config schema
     (nonlinear_references)."""
     runner = runner or StressRunner
@@ -505,7 +515,8 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
         "done": [], "left": ["reference", *(("toec_h2", "stress_energy_check", "toec_k_check", "toec", "stress_validation",
                                               *(("toec_k_check_fine",) if fine_n_k else ())) if "toec" in parts
                                             else ()), *(("eos",) if "eos" in parts else ()),
-                              *(f"uniaxial_{d}" for d in ("100", "111", "110") if d in parts)],
+                              *(p for d in ("100", "111", "110") if d in parts
+                                for p in (f"uniaxial_{d}", *((f"uniaxial_{d}_k_check_fine",) if fine_n_k else ())))],
     }
     if experiment is not None:
         rec["experiment"] = {"source": experiment["source"], "temperature_K": experiment.get("temperature_K"),
@@ -513,7 +524,8 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
                              "constants_GPa": experiment["constants_GPa"], "B_prime": experiment["B_prime"]}
 
     extra: list = []  # the validation's 3³ runner
-    fine = runner(setting, fine_n_k, cache_dir, conv_tol_grad) if fine_n_k and "toec" in parts else None
+    curves = [d for d in ("100", "111", "110") if d in parts]
+    fine = runner(setting, fine_n_k, cache_dir, conv_tol_grad) if fine_n_k and ("toec" in parts or curves) else None
     meshes_beside = [fine] if fine is not None else []
 
     def save(part):
@@ -599,7 +611,7 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
             toec_record("toec_k_check_fine")
     if "eos" in parts:
         _eos_part(rec, main, check, a_star, n_k, n_volumes, max_volume_strain, k_tol_B_prime, save)
-    _curve_parts(rec, main, check, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa, save)
+    _curve_parts(rec, main, check, fine, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa, save)
     return rec
 
 
@@ -619,19 +631,35 @@ def _eos_part(rec, main, check, a_star, n_k, n_volumes, max_volume_strain, k_tol
     save("eos")
 
 
-def _curve_parts(rec, main, check, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa, save) -> None:
-    """The uniaxial curves of `parts` on both meshes and their k changes."""
+def _curve_parts(rec, main, check, fine, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa,
+                 save) -> None:
+    """The uniaxial curves of `parts` on both meshes and their k changes; with the finer mesh (`fine`, as for
+    the constants) also its stresses at the check strains, whose change from the main mesh then decides the
+    curve's k-check (the error of the record's own mesh)."""
     for d in ("100", "111", "110"):
         if d not in parts:
             continue
         if d != "100" and "toec" not in parts:
             raise InputError(f"nonlinear_references.parts: {d} needs toec (its relaxation starts from Γ)")
-        gam = {m.n_k: (rec["toec"]["main" if m is main else "check"]["gamma_A"] if d != "100" else 0.0)
-               for m in (main, check)}
+        role = {main.n_k: "main", check.n_k: "check", **({fine.n_k: "fine"} if fine is not None else {})}
+        gam = {k: (rec["toec"][r]["gamma_A"] if d != "100" else 0.0) for k, r in role.items()}
         c_main = uniaxial_curve(main, a_star, d, strains[d], gamma_A=gam[n_k], shift_A=shift_A)
         c_chk = uniaxial_curve(check, a_star, d, check_strains[d], gamma_A=gam[n_k - 2], shift_A=shift_A)
         at = dict(zip(c_main["strain"], c_main["sigma_nn_GPa"]))
-        dk = {f"{e:+.4f}": float(at[e] - s) for e, s in zip(c_chk["strain"], c_chk["sigma_nn_GPa"]) if e in at}
+
+        def change(other, sign):
+            return {f"{e:+.4f}": sign * float(at[e] - s) for e, s in zip(other["strain"], other["sigma_nn_GPa"])
+                    if e in at}
+
+        dk = change(c_chk, 1.0)
         rec[f"uniaxial_{d}"] = {"main": c_main, "check": c_chk, "k_change_GPa": dk}
         rec[f"k_ok_uniaxial_{d}"] = bool(all(abs(v) <= k_tol_curve_GPa for v in dk.values()))
         save(f"uniaxial_{d}")
+        if fine is not None:
+            c_fine = uniaxial_curve(fine, a_star, d, check_strains[d], gamma_A=gam[fine.n_k], shift_A=shift_A)
+            dkf = change(c_fine, -1.0)  # the fine mesh minus the main
+            rec[f"uniaxial_{d}"].update(fine=c_fine, k_change_fine_GPa=dkf,
+                                        k_check_is=(f"the {fine.n_k}³ mesh against the {n_k}³ at the check strains "
+                                                    f"(k_change_GPa: {n_k}³ against {n_k - 2}³, the coarser mesh's error)"))
+            rec[f"k_ok_uniaxial_{d}"] = bool(all(abs(v) <= k_tol_curve_GPa for v in dkf.values()))
+            save(f"uniaxial_{d}_k_check_fine")

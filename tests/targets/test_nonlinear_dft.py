@@ -174,6 +174,22 @@ def test_the_finer_mesh_decides_the_toec_k_check(tmp_path):
         _run(tmp_path, 0.0, parts=("toec",), fine_n_k=6)
 
 
+def test_the_finer_mesh_decides_the_curves_k_check(tmp_path):
+    """With kmesh_fine = 8 the [100] curve is also computed on the 8-mesh at its check strains: the model's
+    error k_error·(tr η)²/n² changes σ_xx at +5 % by k_error·(tr η)²·(1/36 − 1/16) from 6 to 4 (−0.365 GPa at
+    4000: fails the 0.2 GPa tolerance) and by k_error·(tr η)²·(1/64 − 1/36) from 8 to 6 (−0.128: passes),
+    which decides; twice the error fails both."""
+    tr2 = (0.05 + 0.05**2 / 2) ** 2
+    rec = _run(tmp_path, 4000.0, parts=("100",), fine_n_k=8)
+    u = rec["uniaxial_100"]
+    assert u["k_change_GPa"]["+0.0500"] == pytest.approx(4000.0 * tr2 * (1 / 36 - 1 / 16), abs=1e-9)
+    assert u["k_change_fine_GPa"]["+0.0500"] == pytest.approx(4000.0 * tr2 * (1 / 64 - 1 / 36), abs=1e-9)
+    assert rec["k_ok_uniaxial_100"] and rec["done"][-2:] == ["uniaxial_100", "uniaxial_100_k_check_fine"]
+    assert rec["cost"]["k8_fine"]["scf_used"] == 1 and not rec["left"]
+    bad = _run(tmp_path, 8000.0, parts=("100",), fine_n_k=8)
+    assert not bad["k_ok_uniaxial_100"] and not bad["k_converged"]
+
+
 def test_a_rerun_reproduces_the_record_from_the_stress_runners_cache(tmp_path, monkeypatch):
     """StressRunner with the SCF replaced by the Tersoff model: the second run computes nothing and writes
     the same record (every value but the run's own wall time)."""
