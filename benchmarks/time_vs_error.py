@@ -328,6 +328,7 @@ def run_huge(args, setting_name: str) -> dict:
               f"{res.get('relaxations', 0)} relax  {res['values']}", flush=True)
     lin, mode = out["runs"][LINEAR], out["runs"][setting_name]
     out["floor_ratio"] = mode["wall_per_element_step_us"] / lin["wall_per_element_step_us"]
+    out["floor_ratio_cpu"] = mode["cpu_per_element_step_us"] / lin["cpu_per_element_step_us"]
     out["error_rel_vs_linear"] = _errors(mode["values"], lin["values"])
     return out
 
