@@ -19,7 +19,7 @@
 - `shared` (issue 34): one response database of exact relaxed states for all elements of the crystal and
   potential (msdem/dem/response_db.py), keyed by the canonical lattice-frame Green–Lagrange strain; an
   element takes the first-order prediction s_i + K_i·Δx of a stored state i (the one it was last
-  predicted from while that state's estimate holds, else the nearest: `_sources`) when the
+  predicted from while that state's estimate holds, else the nearest: `_stress_shared`) when the
   estimated error a_i·|Δx|² (a_i measured) is at most `tol` × the larger of its predicted stress and
   predicted stress step, otherwise its sample is relaxed exactly (warm-started from its own last
   relaxation) and the result stored. Within one macro step the rejected elements are relaxed in
@@ -42,7 +42,7 @@ from __future__ import annotations
 import numpy as np
 
 from msdem.dem.model import max_wave_speed
-from msdem.dem.response_db import ResponseDatabase, cauchy, keys, predict
+from msdem.dem.response_db import ResponseDatabase, cauchy, held_round, predict
 from msdem.elasticity import (cubic_stiffness_pa, from_mandel, mandel, mandel_stiffness, rotate_stiffness,
                               stiffness_from_mandel)
 from msdem.sample.backend import SampleBackend
@@ -131,6 +131,7 @@ class SampleLaw:
         self.source = np.zeros(n, dtype=np.int64)  # shared: the state each element's last stress came from (-1: own)
         self.energy_w = np.zeros(n)  # shared: each element's energy density, J/m³
         self.d_seen = np.tile(np.eye(3), (n, 1, 1))  # shared: each element's D at its last evaluation
+        self.frame = np.tile(np.eye(3), (n, 1, 1))  # shared: the m3̄m frame P its last prediction was made in
         self._init_reference()
         if mode == "shared":
             self._init_database()
@@ -147,7 +148,8 @@ class SampleLaw:
         self.atom_steps += int(np.asarray(out.steps)[todo].sum()) * self.batch.n_atoms
 
     _STATE = ("last_d", "last_stress", "last_energy", "e0", "relaxations", "atom_steps", "calls", "unconverged",
-              "k_mandel", "h_ref", "s_hat_ref", "curvature", "work_since", "private", "source", "energy_w", "d_seen")
+              "k_mandel", "h_ref", "s_hat_ref", "curvature", "work_since", "private", "source", "energy_w", "d_seen",
+              "frame")
 
     def state_dict(self) -> dict:
         """The law's history, its samples' state and (shared) the database (copies: later steps do not
@@ -159,7 +161,7 @@ class SampleLaw:
 
     def load_state_dict(self, state: dict) -> None:
         for k in self._STATE:
-            if k in state["law"] or k not in ("private", "source", "energy_w", "d_seen"):  # a checkpoint before `shared`
+            if k in state["law"] or k not in ("private", "source", "energy_w", "d_seen", "frame"):  # a checkpoint before `shared`
                 setattr(self, k, _copy(state["law"][k]))
         self.batch.load_state_dict(state["batch"])
         if self.db is not None:
@@ -296,21 +298,31 @@ class SampleLaw:
 
     def _stress_shared(self, d, active) -> np.ndarray:
         """The database's prediction where its estimate allows, exact relaxations (stored) elsewhere; an
-        element whose D is bit for bit the one of its last evaluation keeps its stress and energy. Arrays
-        of this call are over the evaluated elements `sel` (local index r, element sel[r])."""
+        element whose D is bit for bit the one of its last evaluation keeps its stress and energy.
+
+        First (compiled: `held_round`) every moved element that holds a source state, the one its last
+        stress came from, is predicted from it in the m3̄m frame it came in (S'(P E Pᵀ) = P S'(E) Pᵀ for
+        every signed permutation P, so the distance stays a true one) and keeps it while the estimate holds.
+        This hysteresis keeps an element's stress continuous in D while it moves about the boundary between
+        two states' regions or between two canonical frames (two equal diagonal strains, a shear through
+        zero): re-keyed to the nearest canonical state at every step, each crossing jumped by up to
+        tol × |σ|, and damped quasi-static increments near such boundaries did not settle in 5000 steps
+        (limit cycles of the nodal forces at a few times the residual-force tolerance, in the ±5 % tensions
+        of benchmarks/time_vs_error.py). The others (`sel`, local index r, element sel[r]) take the nearest
+        state in the canonical frame, or are relaxed, in rounds."""
         db, tol, n = self.db, self.tol, self.n_elements
-        todo = (d != self.d_seen).reshape(n, 9).any(axis=1)
-        if active is not None:
-            todo &= np.asarray(active, dtype=bool)
-        sel = np.flatnonzero(todo)
-        if not sel.size and self.comm.size == 1:  # nothing moved (a distributed run goes on: its rounds are collective)
+        act = np.ones(n, dtype=np.bool_) if active is None else np.asarray(active, dtype=np.bool_)
+        d = np.ascontiguousarray(d, dtype=float)
+        q_all = self.batch.rotations
+        sel, x, p = np.empty(n, np.int64), np.empty((n, 6)), np.empty((n, 3, 3))
+        k, _ = held_round(d, self.d_seen, q_all, act, self.private, self.source, self.frame, db.strain, db.stress,
+                          db.energy, db.tangent, db.curvature, db.zone, tol, self.last_stress, self.energy_w,
+                          self.batch.cutoff_zone_ever, sel, x, p)
+        if not k and self.comm.size == 1:  # nothing left (a distributed run goes on: its rounds are collective)
             return self.last_stress.copy()
-        self.d_seen[sel] = d[sel]
-        k = sel.size
-        x, p = np.empty((k, 6)), np.empty((k, 3, 3))
+        sel, x, p = sel[:k], x[:k], p[:k]
         d_sel = np.ascontiguousarray(d[sel])
-        q_sel = np.ascontiguousarray(self.batch.rotations[sel])
-        keys(d_sel, q_sel, x, p)
+        q_sel = np.ascontiguousarray(q_all[sel])
         s_c = np.empty((k, 6))  # the database's stresses (canonical frame) of the predicted elements
         from_db = np.zeros(k, dtype=bool)
         pending = np.ones(k, dtype=bool)
@@ -322,7 +334,7 @@ class SampleLaw:
             m = cand.size
             pred, w, scale, dx, ok = np.empty((m, 6)), np.empty(m), np.empty(m), np.empty((m, 6)), np.empty(m, bool)
             if m:
-                j = self._sources(x, sel, cand) if rnd == 0 else db.nearest(x[cand])[0]
+                j = db.nearest(x[cand])[0]
                 predict(np.ascontiguousarray(x[cand]), j, db.strain, db.stress, db.energy, db.tangent, db.curvature,
                         tol, pred, w, scale, dx, ok)
             else:
@@ -334,6 +346,7 @@ class SampleLaw:
             ja = j[ok]
             self.energy_w[sel[acc]] = w[ok]
             self.source[sel[acc]] = ja
+            self.frame[sel[acc]] = p[acc]
             zone = db.zone[ja]
             if zone.any():
                 self.batch.cutoff_zone_ever[sel[acc[zone]]] = True
@@ -356,27 +369,6 @@ class SampleLaw:
             cauchy(d_sel[r], q_sel[r], np.ascontiguousarray(p[r]), np.ascontiguousarray(s_c[r]), out)
             self.last_stress[sel[r]] = out
         return self.last_stress.copy()
-
-    def _sources(self, x, sel, cand) -> np.ndarray:
-        """The state each candidate sel[cand] is predicted from in a macro step's first round: the one its
-        last stress came from while that state's estimate still holds there, else the nearest. The
-        hysteresis keeps an element's stress continuous in D while it moves about the boundary between two
-        states' regions: with the nearest alone, each crossing jumped by up to tol × |σ|, and a damped
-        quasi-static increment near such a boundary did not settle in 5000 steps (the 48-element ±5 %
-        tension at FIRE dt0 = 2 fs)."""
-        db, m = self.db, cand.size
-        j = self.source[sel[cand]].copy()  # -1: the element's own relaxation, or none yet
-        held = np.flatnonzero(j >= 0)
-        if held.size:
-            k = held.size
-            pred, w, scale, dx, ok = np.empty((k, 6)), np.empty(k), np.empty(k), np.empty((k, 6)), np.empty(k, bool)
-            predict(np.ascontiguousarray(x[cand[held]]), j[held], db.strain, db.stress, db.energy, db.tangent,
-                    db.curvature, self.tol, pred, w, scale, dx, ok)
-            j[held[~ok]] = -1
-        need = np.flatnonzero(j < 0)
-        if need.size:
-            j[need] = db.nearest(x[cand[need]])[0]
-        return j
 
     @staticmethod
     def _cover(x, radius2) -> np.ndarray:

@@ -22,7 +22,7 @@ instability) is path dependent: it is never stored, and its element is relaxed e
 Each state i holds its strain x_i (Mandel 6-vector of the canonical E'), its exact relaxed stress s_i
 (Mandel S', Pa), its energy w_i (J per m³ of reference volume, from the relaxed state at E' = 0), a
 tangent K_i (6×6, dS'/dE') and a curvature a_i (Pa): the prediction at x from a state i (an element's
-last source while its estimate holds, else the nearest: `SampleLaw._sources`),
+last source while its estimate holds, else the nearest: `SampleLaw._stress_shared`),
 s ≈ s_i + K_i·(x − x_i), is trusted while its estimated error a_i·|x − x_i|² is at most `tol` times
 the element's stress. State 0 is the relaxed lattice at E' = 0 with the exact tangent (the relaxed
 cubic C); every other state's tangent is its parent's (the state its element was predicted from)
@@ -143,53 +143,58 @@ import numba as nb  # noqa: E402
 _R2 = np.sqrt(2.0)
 
 
-@nb.njit(cache=True)
-def keys(d, q, x_out, p_out):
-    """Per element: E' = Qᵀ·½(G + Gᵀ + GᵀG)·Q (G = D − I), its canonical frame P (`canonical_frame`) into
-    p_out (E, 3, 3) and the canonical strain's Mandel vector into x_out (E, 6)."""
-    n = d.shape[0]
+@nb.njit(cache=True, inline="always")
+def _key_one(d, q, x, p):
+    """One element's key: E' = Qᵀ·½(G + Gᵀ + GᵀG)·Q (G = D − I) of d, q (3, 3), its canonical frame P
+    (`canonical_frame`) into p (3, 3) and the canonical strain's Mandel vector into x (6,)."""
     g = np.empty((3, 3))
     e = np.empty((3, 3))
     el = np.empty((3, 3))
-    for s in range(n):
-        for a in range(3):
-            for b in range(3):
-                g[a, b] = d[s, a, b] - (1.0 if a == b else 0.0)
-        for a in range(3):
-            for b in range(3):
-                v = g[a, b] + g[b, a]
-                for k in range(3):
-                    v += g[k, a] * g[k, b]
-                e[a, b] = 0.5 * v
-        for a in range(3):  # Qᵀ e Q
-            for b in range(3):
-                v = 0.0
-                for k in range(3):
-                    for m in range(3):
-                        v += q[s, k, a] * e[k, m] * q[s, m, b]
-                el[a, b] = v
-        # stable ascending order of the diagonal (three elements)
-        o0, o1, o2 = 0, 1, 2
+    for a in range(3):
+        for b in range(3):
+            g[a, b] = d[a, b] - (1.0 if a == b else 0.0)
+    for a in range(3):
+        for b in range(3):
+            v = g[a, b] + g[b, a]
+            for k in range(3):
+                v += g[k, a] * g[k, b]
+            e[a, b] = 0.5 * v
+    for a in range(3):  # Qᵀ e Q
+        for b in range(3):
+            v = 0.0
+            for k in range(3):
+                for m in range(3):
+                    v += q[k, a] * e[k, m] * q[m, b]
+            el[a, b] = v
+    # stable ascending order of the diagonal (three elements)
+    o0, o1, o2 = 0, 1, 2
+    if el[o1, o1] < el[o0, o0]:
+        o0, o1 = o1, o0
+    if el[o2, o2] < el[o1, o1]:
+        o1, o2 = o2, o1
         if el[o1, o1] < el[o0, o0]:
             o0, o1 = o1, o0
-        if el[o2, o2] < el[o1, o1]:
-            o1, o2 = o2, o1
-            if el[o1, o1] < el[o0, o0]:
-                o0, o1 = o1, o0
-        order = (o0, o1, o2)
-        s1 = -1.0 if el[o0, o1] < 0 else 1.0
-        s2 = -1.0 if el[o0, o2] < 0 else 1.0
-        sg = (1.0, s1, s2)
-        for a in range(3):
-            for b in range(3):
-                p_out[s, a, b] = 0.0
-            p_out[s, a, order[a]] = sg[a]
-        x_out[s, 0] = el[o0, o0]
-        x_out[s, 1] = el[o1, o1]
-        x_out[s, 2] = el[o2, o2]
-        x_out[s, 3] = _R2 * s1 * s2 * el[o1, o2]
-        x_out[s, 4] = _R2 * s2 * el[o0, o2]
-        x_out[s, 5] = _R2 * s1 * el[o0, o1]
+    order = (o0, o1, o2)
+    s1 = -1.0 if el[o0, o1] < 0 else 1.0
+    s2 = -1.0 if el[o0, o2] < 0 else 1.0
+    sg = (1.0, s1, s2)
+    for a in range(3):
+        for b in range(3):
+            p[a, b] = 0.0
+        p[a, order[a]] = sg[a]
+    x[0] = el[o0, o0]
+    x[1] = el[o1, o1]
+    x[2] = el[o2, o2]
+    x[3] = _R2 * s1 * s2 * el[o1, o2]
+    x[4] = _R2 * s2 * el[o0, o2]
+    x[5] = _R2 * s1 * el[o0, o1]
+
+
+@nb.njit(cache=True)
+def keys(d, q, x_out, p_out):
+    """Per element: `_key_one` of d (E, 3, 3), q (E, 3, 3) into x_out (E, 6), p_out (E, 3, 3)."""
+    for s in range(d.shape[0]):
+        _key_one(d[s], q[s], x_out[s], p_out[s])
 
 
 @nb.njit(cache=True)
@@ -207,63 +212,170 @@ def nearest_brute(x, strain, j_out):
         j_out[r] = arg
 
 
+@nb.njit(cache=True, inline="always")
+def _predict_one(x, i, strain, stress, energy, tangent, curvature, tol, pred, dx):
+    """The first-order prediction s_i + K_i·Δx of state i at x (6,) into pred and Δx into dx; returns its
+    energy w_i + (s_i + ½K_iΔx)·Δx, the stress scale max(|pred|, |K_iΔx|) and whether a_i·|Δx|² <= tol·scale."""
+    du2 = 0.0
+    for a in range(6):
+        dx[a] = x[a] - strain[i, a]
+        du2 += dx[a] * dx[a]
+    p2 = 0.0
+    st2 = 0.0
+    w = energy[i]
+    for a in range(6):
+        st = 0.0
+        for b in range(6):
+            st += tangent[i, a, b] * dx[b]
+        pred[a] = stress[i, a] + st
+        p2 += pred[a] * pred[a]
+        st2 += st * st
+        w += (stress[i, a] + 0.5 * st) * dx[a]
+    scale = np.sqrt(max(p2, st2))
+    return w, scale, curvature[i] * du2 <= tol * scale
+
+
 @nb.njit(cache=True)
 def predict(x, j, strain, stress, energy, tangent, curvature, tol, pred_out, w_out, scale_out, dx_out, ok_out):
-    """Per queried element: the first-order prediction s_j + K_j·Δx of its nearest state j, its energy
-    w_j + (s_j + ½K_jΔx)·Δx, the stress scale max(|pred|, |K_jΔx|) and whether a_j·|Δx|² <= tol·scale."""
+    """Per queried element r: `_predict_one` of state j[r] at x[r]."""
     for r in range(x.shape[0]):
-        i = j[r]
-        du2 = 0.0
-        for a in range(6):
-            dx_out[r, a] = x[r, a] - strain[i, a]
-            du2 += dx_out[r, a] * dx_out[r, a]
-        p2 = 0.0
-        st2 = 0.0
-        w = energy[i]
-        for a in range(6):
-            st = 0.0
-            for b in range(6):
-                st += tangent[i, a, b] * dx_out[r, b]
-            pred_out[r, a] = stress[i, a] + st
-            p2 += pred_out[r, a] * pred_out[r, a]
-            st2 += st * st
-            w += (stress[i, a] + 0.5 * st) * dx_out[r, a]
+        w, scale, ok = _predict_one(x[r], j[r], strain, stress, energy, tangent, curvature, tol, pred_out[r],
+                                    dx_out[r])
         w_out[r] = w
-        scale_out[r] = np.sqrt(max(p2, st2))
-        ok_out[r] = curvature[i] * du2 <= tol * scale_out[r]
+        scale_out[r] = scale
+        ok_out[r] = ok
+
+
+@nb.njit(cache=True, inline="always")
+def _cauchy_one(d, q, p, s_c, out):
+    """σ = J⁻¹·D·Q·(Pᵀ·S_c·P)·Qᵀ·Dᵀ (3, 3) of one element into out."""
+    s = np.empty((3, 3))
+    t = np.empty((3, 3))
+    f = np.empty((3, 3))
+    s[0, 0], s[1, 1], s[2, 2] = s_c[0], s_c[1], s_c[2]
+    s[1, 2] = s[2, 1] = s_c[3] / _R2
+    s[0, 2] = s[2, 0] = s_c[4] / _R2
+    s[0, 1] = s[1, 0] = s_c[5] / _R2
+    for a in range(3):  # F = D Q Pᵀ
+        for b in range(3):
+            v = 0.0
+            for k in range(3):
+                for m in range(3):
+                    v += d[a, k] * q[k, m] * p[b, m]
+            f[a, b] = v
+    for a in range(3):
+        for b in range(3):
+            v = 0.0
+            for k in range(3):
+                v += f[a, k] * s[k, b]
+            t[a, b] = v
+    jac = (d[0, 0] * (d[1, 1] * d[2, 2] - d[1, 2] * d[2, 1])
+           - d[0, 1] * (d[1, 0] * d[2, 2] - d[1, 2] * d[2, 0])
+           + d[0, 2] * (d[1, 0] * d[2, 1] - d[1, 1] * d[2, 0]))
+    for a in range(3):
+        for b in range(3):
+            v = 0.0
+            for k in range(3):
+                v += t[a, k] * f[b, k]
+            out[a, b] = v / jac
 
 
 @nb.njit(cache=True)
 def cauchy(d, q, p, s_c, out):
-    """σ = J⁻¹·D·Q·(Pᵀ·S_c·P)·Qᵀ·Dᵀ (E, 3, 3) of deformations d, rotations q, canonical frames p and
-    canonical-frame stresses s_c (Mandel) into out."""
-    s = np.empty((3, 3))
-    t = np.empty((3, 3))
-    f = np.empty((3, 3))
+    """`_cauchy_one` per element of deformations d, rotations q, canonical frames p and canonical-frame
+    stresses s_c (Mandel) into out (E, 3, 3)."""
     for e in range(d.shape[0]):
-        s[0, 0], s[1, 1], s[2, 2] = s_c[e, 0], s_c[e, 1], s_c[e, 2]
-        s[1, 2] = s[2, 1] = s_c[e, 3] / _R2
-        s[0, 2] = s[2, 0] = s_c[e, 4] / _R2
-        s[0, 1] = s[1, 0] = s_c[e, 5] / _R2
-        for a in range(3):  # F = D Q Pᵀ
-            for b in range(3):
-                v = 0.0
-                for k in range(3):
-                    for m in range(3):
-                        v += d[e, a, k] * q[e, k, m] * p[e, b, m]
-                f[a, b] = v
+        _cauchy_one(d[e], q[e], p[e], s_c[e], out[e])
+
+
+@nb.njit(cache=True, inline="always")
+def _reframe_one(x, p, f, out):
+    """Mandel vector of F·Pᵀ·X·P·Fᵀ into out (6,): the canonical strain x (6,) in its canonical frame p,
+    taken back to the lattice frame and into the frame f (3, 3)."""
+    e = np.empty((3, 3))
+    t = np.empty((3, 3))
+    r = np.empty((3, 3))
+    e[0, 0], e[1, 1], e[2, 2] = x[0], x[1], x[2]
+    e[1, 2] = e[2, 1] = x[3] / _R2
+    e[0, 2] = e[2, 0] = x[4] / _R2
+    e[0, 1] = e[1, 0] = x[5] / _R2
+    for a in range(3):  # R = F Pᵀ
+        for b in range(3):
+            v = 0.0
+            for k in range(3):
+                v += f[a, k] * p[b, k]
+            r[a, b] = v
+    for a in range(3):  # T = R E
+        for b in range(3):
+            v = 0.0
+            for k in range(3):
+                v += r[a, k] * e[k, b]
+            t[a, b] = v
+    for a in range(3):  # R E Rᵀ, symmetric: the upper triangle
+        for b in range(a, 3):
+            v = 0.0
+            for k in range(3):
+                v += t[a, k] * r[b, k]
+            e[a, b] = v
+    out[0], out[1], out[2] = e[0, 0], e[1, 1], e[2, 2]
+    out[3] = _R2 * e[1, 2]
+    out[4] = _R2 * e[0, 2]
+    out[5] = _R2 * e[0, 1]
+
+
+@nb.njit(cache=True)
+def reframe(x, p, f, x_out):
+    """`_reframe_one` per row: x (k, 6), p and f (k, 3, 3) into x_out (k, 6)."""
+    for s in range(x.shape[0]):
+        _reframe_one(x[s], p[s], f[s], x_out[s])
+
+
+@nb.njit(cache=True)
+def held_round(d, d_seen, q, active, private, source, frame, strain, stress, energy, tangent, curvature, zone, tol,
+               sigma_out, energy_out, zone_out, sel_out, x_out, p_out) -> tuple:
+    """The first round of `SampleLaw._stress_shared`, compiled: every active element whose D differs bit for
+    bit from d_seen (d_seen then set to D) gets its key (`_key_one`); one that holds a source state
+    (source >= 0, not private) is predicted from it in its own frame (`_reframe_one`, `_predict_one`) and,
+    where the estimate holds, gets the Cauchy stress (`_cauchy_one`), energy density and the state's
+    cutoff-zone flag at once. The others, in element order, go to sel_out with their canonical keys in
+    x_out, p_out (rows 0..k−1). Returns (k, the number of elements that moved)."""
+    k = 0
+    moved_n = 0
+    x = np.empty(6)
+    p = np.empty((3, 3))
+    xf = np.empty(6)
+    dx = np.empty(6)
+    pred = np.empty(6)
+    for e in range(d.shape[0]):
+        if not active[e]:
+            continue
+        moved = False
         for a in range(3):
             for b in range(3):
-                v = 0.0
-                for k in range(3):
-                    v += f[a, k] * s[k, b]
-                t[a, b] = v
-        jac = (d[e, 0, 0] * (d[e, 1, 1] * d[e, 2, 2] - d[e, 1, 2] * d[e, 2, 1])
-               - d[e, 0, 1] * (d[e, 1, 0] * d[e, 2, 2] - d[e, 1, 2] * d[e, 2, 0])
-               + d[e, 0, 2] * (d[e, 1, 0] * d[e, 2, 1] - d[e, 1, 1] * d[e, 2, 0]))
+                if d[e, a, b] != d_seen[e, a, b]:
+                    moved = True
+        if not moved:
+            continue
+        moved_n += 1
         for a in range(3):
             for b in range(3):
-                v = 0.0
-                for k in range(3):
-                    v += t[a, k] * f[b, k]
-                out[e, a, b] = v / jac
+                d_seen[e, a, b] = d[e, a, b]
+        _key_one(d[e], q[e], x, p)
+        i = source[e]
+        if i >= 0 and not private[e]:
+            _reframe_one(x, p, frame[e], xf)
+            w, scale, ok = _predict_one(xf, i, strain, stress, energy, tangent, curvature, tol, pred, dx)
+            if ok:
+                _cauchy_one(d[e], q[e], frame[e], pred, sigma_out[e])
+                energy_out[e] = w
+                if zone[i]:
+                    zone_out[e] = True
+                continue
+        sel_out[k] = e
+        for a in range(6):
+            x_out[k, a] = x[a]
+        for a in range(3):
+            for b in range(3):
+                p_out[k, a, b] = p[a, b]
+        k += 1
+    return k, moved_n

@@ -24,7 +24,7 @@ import pytest
 from msdem.crystal import random_rotations
 from msdem.dem.coupling import SampleLaw
 from msdem.dem.response_db import canonical_frame, lattice_green_lagrange
-from msdem.elasticity import mandel
+from msdem.elasticity import from_mandel, mandel
 from msdem.sample.factory import make_backend
 from msdem.sample.state import SampleSettings
 from msdem.tersoff import PAPER_TABLE2
@@ -150,7 +150,7 @@ def test_shared_is_objective():
     assert law.relaxations == relaxed
 
 
-def test_shared_keeps_its_source_across_a_boundary(monkeypatch):
+def test_shared_keeps_its_source_across_a_boundary():
     """Two stored states A and B whose first-order predictions disagree by J (|J| = 1e-3 |s|, a stand-in for
     the curvature) and an element moving to and fro by ±1e-6 strain across the midpoint between them: it
     keeps B, the state it was predicted from, while B's estimate holds, so its stress moves by K·ΔE only
@@ -176,9 +176,11 @@ def test_shared_keeps_its_source_across_a_boundary(monkeypatch):
     db.add(x, s, np.zeros(2), np.stack([k0, k0]), np.zeros(2), np.zeros(2, bool))  # states 1 (A) and 2 (B)
     db.curvature[0] = 1e30  # state 0 never serves here
 
-    def run():
+    def run(nearest_only=False):
         out = []
         for t in (1.1 + 1e-6, 1.1 - 1e-6, 1.1 + 1e-6, 1.1 - 1e-6):
+            if nearest_only:  # forget the source: the element takes the nearest canonical state (the rule before)
+                law.source[:] = -1
             out.append((law.stress(deformation(t))[0], int(law.source[0])))
         return out
 
@@ -188,12 +190,59 @@ def test_shared_keeps_its_source_across_a_boundary(monkeypatch):
     steps = [np.linalg.norm(b[0] - a[0]) / scale for a, b in zip(got, got[1:])]
     assert max(steps) < 1e-4, steps  # K·ΔE: 2e-6 strain against 3 % (|J| would be 1e-3)
     # the nearest alone: the source flips at every crossing and the stress jumps by about |J|
-    monkeypatch.setattr(law, "_sources", lambda x, sel, cand: law.db.nearest(x[cand])[0])
     law.d_seen[:] = np.eye(3)  # re-evaluate the same path
-    flip = run()
+    flip = run(nearest_only=True)
     assert [src for _, src in flip] == [2, 1, 2, 1], flip
     jumps = [np.linalg.norm(b[0] - a[0]) / scale for a, b in zip(flip, flip[1:])]
     assert min(jumps) > 5e-4, jumps
+
+
+def test_shared_keeps_its_frame_across_a_canonical_boundary():
+    """An element whose lattice-frame strain has two equal diagonal components moves to and fro across that
+    equality by ±1e-6: the canonical key swaps the two axes, so its xy and xz components trade places (a
+    jump of √2 × 3e-3 in the key, not a small step). Predicted from one stored state in the frame it was
+    first predicted in, the stress moves by K·ΔE only; re-keyed canonically at each step (the rule before)
+    the prediction of the same state is made in the other image at each crossing, and the part of the
+    state's stress that the cubic linear law does not give (here J, |J| = 1e-2 |s|; in a run, the curvature
+    and the secant-updated tangent) enters with y and z swapped: a jump of about 1.4 |J|."""
+    from msdem.dem.response_db import keys
+
+    law = _law("shared", n=1, tol=1e-2)
+    q = law.batch.rotations[:1].copy()
+
+    def lattice_strain(t):
+        return np.array([[0.03, 0.004, 0.001], [0.004, -0.01 + t, 0.0], [0.001, 0.0, -0.01 - t]])
+
+    def deformation(t):
+        lam, v = np.linalg.eigh(np.eye(3) + 2 * lattice_strain(t))
+        return q @ ((v * np.sqrt(lam)) @ v.T) @ np.transpose(q, (0, 2, 1))
+
+    x = np.empty((1, 6))
+    keys(deformation(2e-3), q, x, np.empty((1, 3, 3)))
+    db = law.db
+    k0 = db.tangent[0].copy()
+    s1 = x @ k0.T
+    s1 += 1e-2 * np.linalg.norm(s1) * np.array([1.0, -1.0, 0.5, 0.0, 0.3, 0.0]) / np.sqrt(2.34)  # not cubic-linear
+    db.add(x, s1, np.zeros(1), k0[None], np.zeros(1), np.zeros(1, bool))  # state 1, on the t > 0 side
+    db.curvature[0] = 1e30  # state 0 never serves here
+
+    def run(nearest_only=False):
+        out = []
+        for t in (1e-6, -1e-6, 1e-6, -1e-6):
+            if nearest_only:  # forget the source and its frame: re-keyed canonically (the rule before)
+                law.source[:] = -1
+            out.append((law.stress(deformation(t))[0], int(law.source[0])))
+        return out
+
+    got = run()
+    assert [src for _, src in got] == [1, 1, 1, 1] and law.relaxations == 0, got
+    scale = np.linalg.norm(got[0][0])
+    steps = [np.linalg.norm(b[0] - a[0]) / scale for a, b in zip(got, got[1:])]
+    assert max(steps) < 1e-4, steps
+    law.d_seen[:] = np.eye(3)
+    flip = run(nearest_only=True)
+    jumps = [np.linalg.norm(b[0] - a[0]) / scale for a, b in zip(flip, flip[1:])]
+    assert min(jumps) > 5e-3, jumps  # measured 1.7e-2
 
 
 def test_shared_state_resumes_bit_for_bit():
@@ -241,7 +290,8 @@ def test_shared_scene_resumed_equals_uninterrupted(tmp_path, monkeypatch):
 
 def test_compiled_keys_match_the_numpy_frame():
     """The compiled per-element keys (msdem.dem.response_db.keys) are `canonical_frame` of
-    `lattice_green_lagrange` (the same arithmetic; the canonical order and signs exactly)."""
+    `lattice_green_lagrange` (the same arithmetic; the canonical order and signs exactly), and `reframe`
+    (a key in a held source's frame, `held_round`) is F·Pᵀ·X·P·Fᵀ."""
     from msdem.dem.response_db import keys
 
     rng = np.random.default_rng(0)
@@ -252,6 +302,15 @@ def test_compiled_keys_match_the_numpy_frame():
     p_ref, ec = canonical_frame(lattice_green_lagrange(d, q))
     assert np.array_equal(p, p_ref)
     assert np.max(np.abs(x - mandel(ec))) < 1e-15
+    # the key taken into another m3̄m frame F (a held source's): mandel(F Pᵀ X P Fᵀ), F the frame of another strain
+    from msdem.dem.response_db import reframe
+
+    f, _ = canonical_frame(lattice_green_lagrange(d[::-1], q))
+    xf = np.empty((200, 6))
+    reframe(x, p, f, xf)
+    expect = mandel(f @ np.transpose(p, (0, 2, 1)) @ from_mandel(x) @ p @ np.transpose(f, (0, 2, 1)))
+    assert np.max(np.abs(xf - expect)) < 1e-15
+    assert np.max(np.abs(xf - x)) > 1e-3  # another frame is another vector
 
 
 MPIEXEC = __import__("shutil").which("mpiexec")
