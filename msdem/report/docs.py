@@ -35,6 +35,7 @@ SOURCES: dict[str, str] = {
     "grain_convergence": "docs/data/grain_convergence.json",
     "time_vs_error": "docs/data/time_vs_error.json",
     "time_vs_error_huge": "docs/data/time_vs_error_huge.json",  # issue 34: the 10^5-element shock
+    "time_vs_error_big": "docs/data/time_vs_error_big.json",  # issue 34: the pipeline's meshes (--big)
     "time_vs_error_selected": "docs/data/time_vs_error_selected.json",  # issue 34: the selected set
     "time_vs_error_si_tersoff": "docs/data/time_vs_error_si_tersoff.json",  # issue 34: LAMMPS's Si.tersoff
     "default_vs_reference": "docs/data/default_vs_reference.json",
