@@ -395,8 +395,9 @@ def third_order_uniaxial_stress_100(c2_gpa, c3_gpa, strains) -> tuple[np.ndarray
 
 def load_dft_record(path) -> dict:
     """The relaxed third-order constants and B′ of a DFT nonlinear record (config/reference/
-    silicon_nonlinear_pyscf.json, `msdem nonlinear-references`): {"constants_GPa", "B_prime" (None where the
-    record has no equation of state yet), "source", "k_converged"}."""
+    silicon_nonlinear_pyscf.json, `msdem nonlinear-references`): {"constants_GPa", "second_order_GPa" (C11, C12,
+    C44 of the same differences), "B_prime" (None where the record has no equation of state yet), "source",
+    "k_converged"}."""
     import json
 
     from msdem.errors import InputError
@@ -405,6 +406,7 @@ def load_dft_record(path) -> dict:
         data = json.loads(open(path).read())
         toec = data["toec"]["values_GPa"]
         out = {"constants_GPa": {k: float(toec[k]) for k in TOEC_KEYS},
+               "second_order_GPa": {k: float(v) for k, v in data["toec"]["second_order_GPa"].items()},
                "B_prime": float(data["B_prime"]["value"]) if "B_prime" in data else None,
                "k_converged": bool(data["k_converged"]),
                "source": (f"PySCF {data['settings']['xc']}, {data['settings']['basis']}, {data['settings']['pseudo']}, "
@@ -417,12 +419,23 @@ def load_dft_record(path) -> dict:
     return out
 
 
+def dft_record_path(path, data: dict | None = None):
+    """The DFT record a nonlinear reference YAML names (`dft_record`, relative to the YAML's folder), or None."""
+    from pathlib import Path
+
+    import yaml
+
+    name = (yaml.safe_load(open(path)) if data is None else data).get("dft_record")
+    return None if not name else str(Path(path).parent / name)
+
+
 def load_nonlinear_reference(path) -> dict:
     """The scored entries of a nonlinear reference YAML (config/reference/silicon_nonlinear_experiment.yaml):
     {C111 … C456, B_prime: {value, weight, scale}} from its constants and its `score` block, plus
     "sign_tolerance_GPa" and "experiment" (the whole file) under keys starting with "_"; with the YAML's
-    optional `dft_record` (a DFT nonlinear record's path) also "dft" (`load_dft_record`), which the screen's
-    sign rule uses beside experiment (the scored values stay the YAML's)."""
+    optional `dft_record` (a DFT nonlinear record's path, relative to the YAML's folder) also "dft"
+    (`load_dft_record`), which the screen's sign rule uses beside experiment (the scored values stay the
+    YAML's)."""
     import yaml
 
     from msdem.errors import InputError
@@ -444,7 +457,7 @@ def load_nonlinear_reference(path) -> dict:
         raise InputError(f"{path}: score scales must be > 0 and weights >= 0")
     ref = {"entries": out, "sign_tolerance_GPa": sign_tol, "experiment": data}
     if data.get("dft_record"):
-        ref["dft"] = load_dft_record(data["dft_record"])
+        ref["dft"] = load_dft_record(dft_record_path(path, data))
     return ref
 
 

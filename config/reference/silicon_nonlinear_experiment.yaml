@@ -30,6 +30,10 @@ C11_GPa: 165.6
 # sign_tolerance_GPa: a constant "contradicts experiment in sign" when its sign is the opposite and it
 # lies farther than this from the experimental value (the screen rejects such a set, and one with
 # beta_100 <= 0, whose compressive [100] waves spread where silicon's steepen).
+# dft_record: the PySCF record of the same constants (`msdem nonlinear-references`; relative to this file).
+# The screen rejects a constant that contradicts both it and experiment in sign (sign_tolerance_GPa from
+# each); the scored values stay experiment's (the record's C111 k-check does not pass yet: docs/results.md).
+dft_record: silicon_nonlinear_pyscf.json
 score:
   scale_GPa: 100.0
   weight: 1.0

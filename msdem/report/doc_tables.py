@@ -405,7 +405,15 @@ def table_dft_nonlinear(src: dict) -> str:
         rows.append(f"| σ_nn {n}³ (GPa) | " + " | ".join(f"{v:.3f}" for v in c["main"]["sigma_nn_GPa"]) + " |")
         rows.append(f"| σ_nn {n - 2}³ (GPa) | " + " | ".join(f"{chk[x]:.3f}" if x in chk else "–"
                                                           for x in c["main"]["strain"]) + " |")
-        out.append(f"Uniaxial strain along [{d}] (F = I + ε n⊗n, Cauchy σ_nn):\n\n" + "\n".join(rows))
+        if "fine" in c:
+            fin = dict(zip(c["fine"]["strain"], c["fine"]["sigma_nn_GPa"]))
+            rows.append(f"| σ_nn {fine}³ (GPa) | " + " | ".join(f"{fin[x]:.3f}" if x in fin else "–"
+                                                              for x in c["main"]["strain"]) + " |")
+        dk = c.get("k_change_fine_GPa", c["k_change_GPa"])
+        against = f"{fine}³ − {n}³" if "k_change_fine_GPa" in c else f"{n}³ − {n - 2}³"
+        out.append(f"Uniaxial strain along [{d}] (F = I + ε n⊗n, Cauchy σ_nn):\n\n" + "\n".join(rows) + "\n\n"
+                   + f"k change {against}: " + ", ".join(f"{v:+.3f} GPa at ε = {k}" for k, v in dk.items())
+                   + f" (tolerance {r['settings']['k_tol_curve_GPa']:g} GPa).")
     flags = ", ".join(f"{k[5:]} {'passes' if v else 'fails'}" for k, v in r.items() if k.startswith("k_ok_"))
     cost = r["cost"]
     missing = [*r["left"], *(f"uniaxial_{d}" for d in ("100", "111", "110")

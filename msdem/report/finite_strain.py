@@ -250,29 +250,42 @@ def _front_name(row: dict) -> str:
         row.get("front") or "half_amplitude", str(row.get("front")))
 
 
-def third_order_model_100(targets: dict, nonlinear_reference, strains) -> dict | None:
-    """The [100] uniaxial-stress curve of the third-order model made of the targets' C11, C12 (Table 1,
-    the second-order constants the fit holds) and the nonlinear reference's C111, C112, C123
-    (experiment: no DFT nonlinear record exists), msdem.nonlinear.third_order_uniaxial_stress_100;
-    None without a nonlinear reference."""
+def third_order_model_100(targets: dict, nonlinear_reference, strains) -> list[dict] | None:
+    """The [100] uniaxial-stress curves of the third-order model (msdem.nonlinear.third_order_uniaxial_stress_100):
+    the targets' C11, C12 (Table 1, the second-order constants the fit holds) with experiment's C111, C112,
+    C123, and, where the reference names a DFT record (its dft_record), the record's own C11, C12, C111, C112,
+    C123 (the DFT curve from its third-order model: the record's uniaxial curves are uniaxial strain, the
+    figure's are uniaxial stress). None without a nonlinear reference."""
     from msdem.elasticity import cubic_stiffness_gpa, voigt_stiffness
     from msdem.nonlinear import TOEC_KEYS, cubic_third_order_voigt, load_nonlinear_reference, \
         third_order_uniaxial_stress_100
 
     if not nonlinear_reference:
         return None
-    exp = load_nonlinear_reference(nonlinear_reference)["experiment"]
-    c3 = cubic_third_order_voigt(*(float(exp["constants_GPa"][k]) for k in TOEC_KEYS))
-    c2 = voigt_stiffness(cubic_stiffness_gpa(targets["C11"], targets["C12"], targets["C44"]))
-    sig, lat = third_order_uniaxial_stress_100(c2, c3, strains)
-    return {"strain": np.asarray(strains, float), "stress_xx_GPa": sig, "lateral_strain": lat,
-            "label": f"3rd-order model [100]: targets' C11, C12 + experiment's C111, C112, C123 ({exp['source']})"}
+    ref = load_nonlinear_reference(nonlinear_reference)
+    exp = ref["experiment"]
+    sets = [((targets["C11"], targets["C12"], targets["C44"]), exp["constants_GPa"],
+             f"3rd-order model [100]: targets' C11, C12 + experiment's C111, C112, C123 ({exp['source']})")]
+    if ref.get("dft"):
+        dft = ref["dft"]
+        c2 = dft["second_order_GPa"]
+        sets.append(((c2["C11"], c2["C12"], c2["C44"]), dft["constants_GPa"],
+                     f"3rd-order model [100] of the DFT record ({dft['source']}; k-checks "
+                     f"{'pass' if dft['k_converged'] else 'not all passed'})"))
+    out = []
+    for cubic, c3_gpa, label in sets:
+        c3 = cubic_third_order_voigt(*(float(c3_gpa[k]) for k in TOEC_KEYS))
+        sig, lat = third_order_uniaxial_stress_100(voigt_stiffness(cubic_stiffness_gpa(*cubic)), c3, strains)
+        out.append({"strain": np.asarray(strains, float), "stress_xx_GPa": sig, "lateral_strain": lat,
+                    "label": label})
+    return out
 
 
 def fig_crystal_tension(scenes: dict, outdir: Path, model: dict | None = None):
     """crystal_tension.png: σ_xx (left) and lateral strain (right) against strain, the scenes' points
     (markers) on the LAMMPS uniaxial-stress curves (lines, the reference points joined), one colour
-    per scene; `model` (third_order_model_100) dashed beside them where a scene is along [100].
+    per scene; `model` (third_order_model_100's curves) dashed (experiment's constants) and dotted (the
+    DFT record's) beside them where a scene is along [100].
     `scenes` {name: series of crystal_tension_row}. Returns the file name."""
     import matplotlib
 
@@ -290,9 +303,10 @@ def fig_crystal_tension(scenes: dict, outdir: Path, model: dict | None = None):
         ax1.plot(s["strain"] * 100, s["stress_xx_GPa"], "o", color=c, mfc="none", label=f"{name}")
         ax2.plot(e_ref, ref["lateral_strain"][order] * 100, "-", color=c, label=f"LAMMPS [{o}]")
         ax2.plot(s["strain"] * 100, s["lateral_strain"] * 100, "o", color=c, mfc="none", label=f"{name}")
-    if model is not None and any(list(s["reference"]["orientation"] or []) == [1, 0, 0] for s in scenes.values()):
-        ax1.plot(model["strain"] * 100, model["stress_xx_GPa"], "k--", lw=1, label=model["label"][:40] + "…")
-        ax2.plot(model["strain"] * 100, model["lateral_strain"] * 100, "k--", lw=1, label="3rd-order model [100]")
+    if model and any(list(s["reference"]["orientation"] or []) == [1, 0, 0] for s in scenes.values()):
+        for m, style, short in zip(model, ("k--", "k:"), ("experiment", "DFT record")):
+            ax1.plot(m["strain"] * 100, m["stress_xx_GPa"], style, lw=1, label=f"3rd-order [100], {short}")
+            ax2.plot(m["strain"] * 100, m["lateral_strain"] * 100, style, lw=1, label=f"3rd-order [100], {short}")
     ax1.set_ylabel("σ_xx (GPa)")
     ax1.set_title("Uniaxial stress, single crystal: σ_xx against LAMMPS", fontsize=9)
     ax2.set_ylabel("lateral strain (ε_yy + ε_zz)/2 (%)")
@@ -314,7 +328,9 @@ def caption(fname: str) -> str | None:
         return ("crystal_tension.png: single-crystal uniaxial stress, σ_xx and the lateral strain against the strain: "
                 "the scenes (markers) on the LAMMPS curves (lines) of the same orientation; dashed, along [100], the "
                 "third-order model of the targets' C11, C12 and experiment's C111, C112, C123 (McSkimin & Andreatch "
-                "1964, room temperature: silicon's own nonlinearity; no DFT nonlinear record exists yet).")
+                "1964, room temperature: silicon's own nonlinearity); dotted, the third-order model of the PySCF "
+                "record's own C11, C12, C111, C112, C123 (config/reference/silicon_nonlinear_pyscf.json, static "
+                "lattice; its C111 k-check does not pass yet: docs/results.md).")
     if fname.startswith("shock_") and fname.endswith(".png"):
         return (f"{fname}: front position (the scene's front's arrivals at the probe planes) against time, with the "
                 "Rankine–Hugoniot and small-strain lines through the measured fit's time intercept; right, the same "

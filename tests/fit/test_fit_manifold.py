@@ -134,8 +134,10 @@ def test_nonlinear_entries_join_the_heldout_error_with_their_gradient():
 
 def test_screen_rejects_the_wrong_nonlinearity():
     """The screen with the nonlinear reference: β₁₀₀ <= 0 fails its hard check (the set selected before
-    the nonlinear score, β₁₀₀ = −1.32), the paper's set (β₁₀₀ = +2.63) passes it; a sign against experiment
-    alone is a warning (no DFT nonlinear record to confirm it). The table and the score carry the entries."""
+    the nonlinear score, β₁₀₀ = −1.32), the paper's set (β₁₀₀ = +2.63) passes it; a constant against both
+    the reference's DFT record and experiment fails the toec_signs check (the paper's C144 = −130 against
+    DFT +24 and experiment +12; the set before: C123 = +366 against −56 and −64), one against experiment
+    alone is a warning. The table and the score carry the entries."""
     from msdem.nonlinear import load_nonlinear_reference, nonlinear_verdict
     from msdem.stability.transferability import transferability
 
@@ -143,15 +145,20 @@ def test_screen_rejects_the_wrong_nonlinearity():
     assert not wrong["checks"]["beta_100_positive"]["passed"]
     assert wrong["checks"]["beta_100_positive"]["value"] == pytest.approx(-1.32, abs=0.01)
     assert wrong["status"] == "failed" and any("beta_100_positive" in r for r in wrong["reasons"])
-    assert any(w.startswith("C123") for w in wrong["warnings"])  # +366 against −64
+    assert not wrong["checks"]["toec_signs"]["passed"] and "C123" in wrong["checks"]["toec_signs"]["rule"]
     paper = transferability(PAPER_TABLE2, name="paper", nonlinear_reference=NONLINEAR_REFERENCE)
     assert paper["checks"]["beta_100_positive"]["passed"]
-    assert any(w.startswith("C144") for w in paper["warnings"])  # −130 against +12: 142 GPa > 60
+    assert not paper["checks"]["toec_signs"]["passed"] and "C144" in paper["checks"]["toec_signs"]["rule"]
+    assert paper["status"] == "failed"  # −130 against +24 and +12: more than 60 GPa from each
+    ref = load_nonlinear_reference(NONLINEAR_REFERENCE)
+    # C123 = +1: 65 GPa from experiment's −64 (against it), 57 from DFT's −56 (not): experiment alone, a warning
+    alone = {**{k: ref["entries"][k]["value"] for k in ("C111", "C112", "C144", "C155", "C456")}, "C123": 1.0,
+             "beta_100": 1.0}
+    assert nonlinear_verdict(alone, ref)[0].startswith("C123 = 1 GPa has the opposite sign")
     plain = transferability(PAPER_TABLE2, name="paper")
     rows = {r["key"]: r for r in paper["table"]}
     assert rows["C144"]["ref"] == 12 and rows["C144"]["scale"] == 100.0
     assert paper["score"] != plain["score"] and "beta_100_positive" not in plain["checks"]
-    ref = load_nonlinear_reference(NONLINEAR_REFERENCE)
     flipped = {"beta_100": 1.0, "C111": -825, "C112": -451, "C123": -64, "C144": -47, "C155": -310, "C456": -64}
     assert nonlinear_verdict(flipped, ref) == []  # opposite sign but within 60 GPa of +12
     flipped["C144"] = -49

@@ -40,8 +40,9 @@ def test_section_with_the_front(tmp_path):
 
 
 def test_nonlinear_table_against_experiment(tmp_path):
-    """Every set's relaxed third-order constants beside experiment's, its RMS deviation and the screen's
-    verdict: a set with β₁₀₀ <= 0 is named as such, one with experiment's signs agrees."""
+    """Every set's relaxed third-order constants beside experiment's (and the DFT record's, which the
+    reference names), its RMS deviation and the screen's verdict: a set with β₁₀₀ <= 0 is named as such, one
+    with experiment's signs agrees."""
     calc = {k: 1.0 for k in KEYS}
     good = {"C111": -825, "C112": -451, "C123": -64, "C144": 12, "C155": -310, "C456": -64, "B_prime": 4.2,
             "beta_100": 1.98}
@@ -57,7 +58,8 @@ def test_nonlinear_table_against_experiment(tmp_path):
     assert "| experiment | -825 | -451 | -64 | 12 | -310 | -64 | 4.20 | 1.98 |" in text
     assert "| cand00 | -825 | -451 | -64 | 12 | -310 | -64 | 4.20 | 1.98 | 0 | 1.000 | 1.200 | agrees in sign |" in text
     row = next(line for line in text.splitlines() if line.startswith("| before | -280 |"))
-    assert row.endswith("| 0.312 | 0.900 | beta_100 = -1.32 <= 0; C123 = 366 GPa has the opposite sign to the "
-                        "reference -64 GPa (more than 60 GPa from it) |"), row
+    # the reference names the PySCF record (dft_record): C123 = +366 is against both (DFT −56, experiment −64)
+    assert row.endswith("| 0.312 | 0.900 | beta_100 = -1.32 <= 0; C123 = 366 GPa contradicts both DFT and "
+                        "experiment in sign (DFT -56, experiment -64 GPa; more than 60 GPa from each) |"), row
     assert "| 5.21 | -1.32 | 373 |" in row  # B′, β₁₀₀, RMS deviation from experiment (GPa)
     assert "Third-order elasticity" not in fit_transfer_section({"heldout_comparison": comp}, tmp_path)

@@ -275,10 +275,19 @@ def test_third_order_model_beside_the_crystal_tension_curves(tmp_path):
     targets = {"C11": 167.0, "C12": 65.0, "C44": 81.0}
     strains = np.array([-0.05, -1e-5, 0.0, 1e-5, 0.05])
     m = third_order_model_100(targets, "config/reference/silicon_nonlinear_experiment.yaml", strains)
-    s = m["stress_xx_GPa"]
+    s = m[0]["stress_xx_GPa"]
     assert s[2] == 0.0
     assert (s[3] - s[1]) / 2e-5 == pytest.approx(167.0 - 2 * 65.0**2 / (167.0 + 65.0), rel=1e-6)
     assert s[4] > -s[0] > 0.0  # experiment's constants: the secant modulus is larger in tension
+    # the DFT record's curve (the reference's dft_record): its own C11, C12 set the slope, and its C111 < 0
+    # bends it the same way as experiment's
+    from msdem.nonlinear import load_dft_record
+
+    c2 = load_dft_record("config/reference/silicon_nonlinear_pyscf.json")["second_order_GPa"]
+    assert len(m) == 2 and "DFT record" in m[1]["label"]
+    d = m[1]["stress_xx_GPa"]
+    assert (d[3] - d[1]) / 2e-5 == pytest.approx(c2["C11"] - 2 * c2["C12"] ** 2 / (c2["C11"] + c2["C12"]), rel=1e-6)
+    assert d[4] > -d[0] > 0.0
     assert third_order_model_100(targets, "", strains) is None
     ref = {"strain": [-0.05, 0.0, 0.05], "stress_xx_GPa": [-6.0, 0.0, 6.5], "lateral_strain": [0.01, 0.0, -0.01],
            "orientation": [1, 0, 0]}

@@ -370,7 +370,10 @@ def test_cli_screen_end_to_end(tmp_path, capsys):
     assert main(["stability-md", str(bad), "--bc", "xyz", "--output", str(runs / "garbage.xyz.json")]) == 0
     assert json.loads((runs / "garbage.xyz.json").read_text())["status"] == UNSTABLE
     assert main(["stability-phonons", str(good), "--no-born", "--mesh", "0", "--output", str(runs / "paper.ph.json")]) == 0
-    assert main(["transferability", str(good), "--allow-negative-vacancy", "--output", str(runs / "paper.tr.json")]) == 0
+    # the plumbing of the screen: without the nonlinear reference (with it, the paper's C144 = −130 GPa contradicts
+    # both DFT and experiment in sign, and the screen rejects the set: tests/fit/test_fit_manifold.py)
+    assert main(["transferability", str(good), "--allow-negative-vacancy", "--nonlinear-reference", "",
+                 "--output", str(runs / "paper.tr.json")]) == 0
     (tmp_path / "c.json").write_text(json.dumps([{"name": "paper", "potential": str(good), "loss": 0.02},
                                                  {"name": "stiff", "potential": str(stiff), "loss": 0.01}]))
     rc = main(["stability-select", "--candidates", str(tmp_path / "c.json"), "--runs", str(runs),

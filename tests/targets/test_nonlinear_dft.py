@@ -224,7 +224,8 @@ def test_a_rerun_reproduces_the_record_from_the_stress_runners_cache(tmp_path, m
 
 
 def _dft_record(tmp_path, constants):
-    rec = {"toec": {"values_GPa": constants}, "B_prime": {"value": 4.1}, "k_converged": True,
+    rec = {"toec": {"values_GPa": constants, "second_order_GPa": {"C11": 157.0, "C12": 60.0, "C44": 76.0}},
+           "B_prime": {"value": 4.1}, "k_converged": True,
            "settings": {"xc": "lda,vwn", "basis": "gth-dzvp", "pseudo": "gth-pade", "kmesh": [4, 4, 4]}}
     path = tmp_path / "dft.json"
     path.write_text(json.dumps(rec))

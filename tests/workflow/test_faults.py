@@ -244,6 +244,7 @@ def test_a_failing_report_job_keeps_the_last_good_report(tmp_path):
         ENV = "../envs/none.yaml"
         config.update({{"reference": "reference.yaml", "dem": {{"threads": 1}}}})  # what report.smk reads
         SCENES, CRYSTAL_SCENES = ["s1"], []
+        NONLINEAR_REFERENCE, NONLINEAR_DFT = [], []
         rule_benchmarks = []
         scene_dirs = ["results/dem/s1"]
         include: "workflow/rules/report.smk"

@@ -8,6 +8,7 @@ from msdem.stability import (
 )  # the screen's MD runs: boundary conditions and "hot" (their one home)
 
 from msdem.config import write_stage_configs
+from msdem.nonlinear import dft_record_path
 
 # Each stage's settings in its own file, results/config/<stage>.yaml (scenes/<scene>.yaml per scene),
 # written now and only when its content changed: a rule depends on the settings it reads alone, so a
@@ -28,6 +29,10 @@ NONLINEAR_REFERENCE = (
     if config["fit"]["manifold"]["nonlinear_reference"]
     else []
 )
+# the DFT nonlinear record that reference names (its dft_record), read by the screen's sign rule and the report
+NONLINEAR_DFT = [
+    path for path in (dft_record_path(ref) for ref in NONLINEAR_REFERENCE) if path
+]
 SCENES = list(config["dem"]["scenes"])
 ENV = "../envs/msdem.yaml"
 

@@ -33,6 +33,7 @@ rule report:
         stability="results/stability/summary.md",
         numerics="results/benchmarks/stability.json",
         rule_times=rule_benchmarks,
+        nonlinear=NONLINEAR_REFERENCE + NONLINEAR_DFT,  # read through fit.json's settings
     output:
         md="results/report/report.md",
         summary="results/report/summary.json",

@@ -51,6 +51,7 @@ rule transferability:
         potential=candidate_potential,
         reference=config["fit"]["manifold"]["reference"],  # the walks' held-out references: one file
         nonlinear=NONLINEAR_REFERENCE,
+        nonlinear_dft=NONLINEAR_DFT,  # read through the reference's dft_record
     output:
         "results/stability/runs/{cand}.transfer.json",
     log:
