@@ -120,7 +120,8 @@ def cmd_transferability(args) -> int:
         return _write(args, stub)
     return _write(args, transferability(params, args.reference, name=name, potential=args.potential,
                                         require_positive_vacancy=not args.allow_negative_vacancy,
-                                        nonlinear_reference=args.nonlinear_reference or None))
+                                        nonlinear_reference=args.nonlinear_reference or None,
+                                        dft_sign_rule=args.dft_sign_rule))
 
 
 def cmd_select(args) -> int:
@@ -239,6 +240,8 @@ def register(sub) -> None:
                 help="third-order constants and B' YAML, scored beside the reference ('': not scored)")
     p.add_argument("--allow-negative-vacancy", action="store_true",
                    help="make E_vac <= 0 a warning (default: it rejects the set)")
+    add_setting(p, "--dft-sign-rule", "stability.dft_sign_rule", action=argparse.BooleanOptionalAction,
+                help="reject a third-order constant against both the reference's DFT record and experiment in sign")
     p.set_defaults(func=cmd_transferability)
 
     p = sub.add_parser("stability-candidates", help="candidates.json of the screen: the k best fit candidates "

@@ -270,10 +270,12 @@ def vacancy_formation(params, a0: float, n_cells: int = 3, noise_A: float = 0.02
 
 # ---- the record -----------------------------------------------------------------------------
 def transferability(params, reference=None, name: str = "candidate", potential: str | None = None,
-                     require_positive_vacancy: bool = True, nonlinear_reference=None) -> dict:
+                     require_positive_vacancy: bool = True, nonlinear_reference=None, dft_sign_rule: bool = True) -> dict:
     """The JSON record of `msdem transferability` (see the module docstring). With `nonlinear_reference`
     (a YAML path, fit.manifold.nonlinear_reference) the relaxed third-order constants and B′ join the
-    table and the score, and β₁₀₀ > 0 is a hard check (msdem.nonlinear.nonlinear_verdict)."""
+    table and the score, and β₁₀₀ > 0 is a hard check (msdem.nonlinear.nonlinear_verdict); where the
+    reference names a DFT record and `dft_sign_rule` (stability.dft_sign_rule), so is no constant against
+    both it and experiment in sign (else such a constant is a warning)."""
     from msdem.stability.phonons import diamond_phonopy, gamma_optical_THz
 
     ref = load_reference(DEFAULT_REFERENCE if reference is None else reference)
@@ -330,6 +332,8 @@ def transferability(params, reference=None, name: str = "candidate", potential: 
         from msdem.nonlinear import load_nonlinear_reference
 
         nl_ref = load_nonlinear_reference(nonlinear_reference)
+        if not dft_sign_rule:
+            nl_ref.pop("dft", None)
     scored = {**ref, **({k: {**r, "approximate": False, "source": nl_ref["experiment"].get("source"),
                              "method": "experiment (room temperature)"} for k, r in nl_ref["entries"].items()}
                         if nl_ref else {})}

@@ -150,6 +150,8 @@ def test_screen_rejects_the_wrong_nonlinearity():
     assert paper["checks"]["beta_100_positive"]["passed"]
     assert not paper["checks"]["toec_signs"]["passed"] and "C144" in paper["checks"]["toec_signs"]["rule"]
     assert paper["status"] == "failed"  # −130 against +24 and +12: more than 60 GPa from each
+    off = transferability(PAPER_TABLE2, name="paper", nonlinear_reference=NONLINEAR_REFERENCE, dft_sign_rule=False)
+    assert "toec_signs" not in off["checks"] and any(w.startswith("C144") for w in off["warnings"])  # ci.yaml's
     ref = load_nonlinear_reference(NONLINEAR_REFERENCE)
     # C123 = +1: 65 GPa from experiment's −64 (against it), 57 from DFT's −56 (not): experiment alone, a warning
     alone = {**{k: ref["entries"][k]["value"] for k in ("C111", "C112", "C144", "C155", "C456")}, "C123": 1.0,

@@ -169,6 +169,7 @@ MIRRORS = {
     ("stability-md", "--thermalize-fraction"): "stability.thermalize_fraction",
     ("transferability", "--reference"): "fit.manifold.reference",
     ("transferability", "--nonlinear-reference"): "fit.manifold.nonlinear_reference",
+    ("transferability", "--dft-sign-rule"): "stability.dft_sign_rule",
     ("stability-select", "--loss-tolerance"): "stability.loss_tolerance",
     ("stability-select", "--loss-tolerance-abs"): "stability.loss_tolerance_abs",
     ("stability-select", "--lazy"): "stability.lazy",

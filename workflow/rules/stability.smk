@@ -60,9 +60,12 @@ rule transferability:
     conda:
         ENV
     threads: 1
+    params:
+        dft_sign_rule="--dft-sign-rule" if STAB["dft_sign_rule"] else "--no-dft-sign-rule",
     shell:
         "msdem transferability {input.potential} --name {wildcards.cand} --reference {input.reference} "
-        "--nonlinear-reference '{input.nonlinear}' --output {output} > {log} 2>&1 || (rc=$?; tail -n 1 {log} >&2; exit $rc)"
+        "--nonlinear-reference '{input.nonlinear}' {params.dft_sign_rule} --output {output} > {log} 2>&1 "
+        "|| (rc=$?; tail -n 1 {log} >&2; exit $rc)"
 
 
 rule stability_candidates:
