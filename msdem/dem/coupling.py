@@ -315,9 +315,9 @@ class SampleLaw:
         d = np.ascontiguousarray(d, dtype=float)
         q_all = self.batch.rotations
         sel, x, p = np.empty(n, np.int64), np.empty((n, 6)), np.empty((n, 3, 3))
-        k, _ = held_round(d, self.d_seen, q_all, act, self.private, self.source, self.frame, db.strain, db.stress,
-                          db.energy, db.tangent, db.curvature, db.zone, tol, self.last_stress, self.energy_w,
-                          self.batch.cutoff_zone_ever, sel, x, p)
+        k = held_round(d, self.d_seen, q_all, act, self.private, self.source, self.frame, db.strain, db.stress,
+                       db.energy, db.tangent, db.curvature, db.zone, tol, self.last_stress, self.energy_w,
+                       self.batch.cutoff_zone_ever, sel, x, p)
         if not k and self.comm.size == 1:  # nothing left (a distributed run goes on: its rounds are collective)
             return self.last_stress.copy()
         sel, x, p = sel[:k], x[:k], p[:k]

@@ -332,15 +332,14 @@ def reframe(x, p, f, x_out):
 
 @nb.njit(cache=True)
 def held_round(d, d_seen, q, active, private, source, frame, strain, stress, energy, tangent, curvature, zone, tol,
-               sigma_out, energy_out, zone_out, sel_out, x_out, p_out) -> tuple:
+               sigma_out, energy_out, zone_out, sel_out, x_out, p_out) -> int:
     """The first round of `SampleLaw._stress_shared`, compiled: every active element whose D differs bit for
     bit from d_seen (d_seen then set to D) gets its key (`_key_one`); one that holds a source state
     (source >= 0, not private) is predicted from it in its own frame (`_reframe_one`, `_predict_one`) and,
     where the estimate holds, gets the Cauchy stress (`_cauchy_one`), energy density and the state's
     cutoff-zone flag at once. The others, in element order, go to sel_out with their canonical keys in
-    x_out, p_out (rows 0..k−1). Returns (k, the number of elements that moved)."""
+    x_out, p_out (rows 0..k−1). Returns k."""
     k = 0
-    moved_n = 0
     x = np.empty(6)
     p = np.empty((3, 3))
     xf = np.empty(6)
@@ -356,7 +355,6 @@ def held_round(d, d_seen, q, active, private, source, frame, strain, stress, ene
                     moved = True
         if not moved:
             continue
-        moved_n += 1
         for a in range(3):
             for b in range(3):
                 d_seen[e, a, b] = d[e, a, b]
@@ -378,4 +376,4 @@ def held_round(d, d_seen, q, active, private, source, frame, strain, stress, ene
             for b in range(3):
                 p_out[k, a, b] = p[a, b]
         k += 1
-    return k, moved_n
+    return k
