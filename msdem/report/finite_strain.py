@@ -264,14 +264,12 @@ def third_order_model_100(targets: dict, nonlinear_reference, strains) -> list[d
         return None
     ref = load_nonlinear_reference(nonlinear_reference)
     exp = ref["experiment"]
-    sets = [((targets["C11"], targets["C12"], targets["C44"]), exp["constants_GPa"],
-             f"3rd-order model [100]: targets' C11, C12 + experiment's C111, C112, C123 ({exp['source']})")]
+    sets = [((targets["C11"], targets["C12"], targets["C44"]), exp["constants_GPa"], "experiment")]
     if ref.get("dft"):
         dft = ref["dft"]
         c2 = dft["second_order_GPa"]
         sets.append(((c2["C11"], c2["C12"], c2["C44"]), dft["constants_GPa"],
-                     f"3rd-order model [100] of the DFT record ({dft['source']}; k-checks "
-                     f"{'pass' if dft['k_converged'] else 'not all passed'})"))
+                     "DFT record" + ("" if dft["k_converged"] else " (k-checks not all passed)")))
     out = []
     for cubic, c3_gpa, label in sets:
         c3 = cubic_third_order_voigt(*(float(c3_gpa[k]) for k in TOEC_KEYS))
@@ -304,9 +302,9 @@ def fig_crystal_tension(scenes: dict, outdir: Path, model: dict | None = None):
         ax2.plot(e_ref, ref["lateral_strain"][order] * 100, "-", color=c, label=f"LAMMPS [{o}]")
         ax2.plot(s["strain"] * 100, s["lateral_strain"] * 100, "o", color=c, mfc="none", label=f"{name}")
     if model and any(list(s["reference"]["orientation"] or []) == [1, 0, 0] for s in scenes.values()):
-        for m, style, short in zip(model, ("k--", "k:"), ("experiment", "DFT record")):
-            ax1.plot(m["strain"] * 100, m["stress_xx_GPa"], style, lw=1, label=f"3rd-order [100], {short}")
-            ax2.plot(m["strain"] * 100, m["lateral_strain"] * 100, style, lw=1, label=f"3rd-order [100], {short}")
+        for m, style in zip(model, ("k--", "k:")):
+            ax1.plot(m["strain"] * 100, m["stress_xx_GPa"], style, lw=1, label=f"3rd-order [100], {m['label']}")
+            ax2.plot(m["strain"] * 100, m["lateral_strain"] * 100, style, lw=1, label=f"3rd-order [100], {m['label']}")
     ax1.set_ylabel("σ_xx (GPa)")
     ax1.set_title("Uniaxial stress, single crystal: σ_xx against LAMMPS", fontsize=9)
     ax2.set_ylabel("lateral strain (ε_yy + ε_zz)/2 (%)")
@@ -330,7 +328,7 @@ def caption(fname: str) -> str | None:
                 "third-order model of the targets' C11, C12 and experiment's C111, C112, C123 (McSkimin & Andreatch "
                 "1964, room temperature: silicon's own nonlinearity); dotted, the third-order model of the PySCF "
                 "record's own C11, C12, C111, C112, C123 (config/reference/silicon_nonlinear_pyscf.json, static "
-                "lattice; its C111 k-check does not pass yet: docs/results.md).")
+                "lattice; its k-checks: docs/results.md).")
     if fname.startswith("shock_") and fname.endswith(".png"):
         return (f"{fname}: front position (the scene's front's arrivals at the probe planes) against time, with the "
                 "Rankine–Hugoniot and small-strain lines through the measured fit's time intercept; right, the same "

@@ -284,7 +284,7 @@ def test_third_order_model_beside_the_crystal_tension_curves(tmp_path):
     from msdem.nonlinear import load_dft_record
 
     c2 = load_dft_record("config/reference/silicon_nonlinear_pyscf.json")["second_order_GPa"]
-    assert len(m) == 2 and "DFT record" in m[1]["label"]
+    assert len(m) == 2 and m[0]["label"] == "experiment" and m[1]["label"].startswith("DFT record")
     d = m[1]["stress_xx_GPa"]
     assert (d[3] - d[1]) / 2e-5 == pytest.approx(c2["C11"] - 2 * c2["C12"] ** 2 / (c2["C11"] + c2["C12"]), rel=1e-6)
     assert d[4] > -d[0] > 0.0
