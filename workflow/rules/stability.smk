@@ -61,7 +61,9 @@ rule transferability:
         ENV
     threads: 1
     params:
-        dft_sign_rule="--dft-sign-rule" if STAB["dft_sign_rule"] else "--no-dft-sign-rule",
+        dft_sign_rule=(
+            "--dft-sign-rule" if STAB["dft_sign_rule"] else "--no-dft-sign-rule"
+        ),
     shell:
         "msdem transferability {input.potential} --name {wildcards.cand} --reference {input.reference} "
         "--nonlinear-reference '{input.nonlinear}' {params.dft_sign_rule} --output {output} > {log} 2>&1 "
