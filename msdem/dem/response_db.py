@@ -247,15 +247,21 @@ def predict(x, j, strain, stress, energy, tangent, curvature, tol, pred_out, w_o
 
 
 @nb.njit(cache=True, inline="always")
+def _from_mandel_one(v, out):
+    """The symmetric (3, 3) tensor of Mandel vector v (6,) into out."""
+    out[0, 0], out[1, 1], out[2, 2] = v[0], v[1], v[2]
+    out[1, 2] = out[2, 1] = v[3] / _R2
+    out[0, 2] = out[2, 0] = v[4] / _R2
+    out[0, 1] = out[1, 0] = v[5] / _R2
+
+
+@nb.njit(cache=True, inline="always")
 def _cauchy_one(d, q, p, s_c, out):
     """σ = J⁻¹·D·Q·(Pᵀ·S_c·P)·Qᵀ·Dᵀ (3, 3) of one element into out."""
     s = np.empty((3, 3))
     t = np.empty((3, 3))
     f = np.empty((3, 3))
-    s[0, 0], s[1, 1], s[2, 2] = s_c[0], s_c[1], s_c[2]
-    s[1, 2] = s[2, 1] = s_c[3] / _R2
-    s[0, 2] = s[2, 0] = s_c[4] / _R2
-    s[0, 1] = s[1, 0] = s_c[5] / _R2
+    _from_mandel_one(s_c, s)
     for a in range(3):  # F = D Q Pᵀ
         for b in range(3):
             v = 0.0
@@ -295,10 +301,7 @@ def _reframe_one(x, p, f, out):
     e = np.empty((3, 3))
     t = np.empty((3, 3))
     r = np.empty((3, 3))
-    e[0, 0], e[1, 1], e[2, 2] = x[0], x[1], x[2]
-    e[1, 2] = e[2, 1] = x[3] / _R2
-    e[0, 2] = e[2, 0] = x[4] / _R2
-    e[0, 1] = e[1, 0] = x[5] / _R2
+    _from_mandel_one(x, e)
     for a in range(3):  # R = F Pᵀ
         for b in range(3):
             v = 0.0
