@@ -44,6 +44,8 @@ def run_scene(config: dict, scene: str, potential: str, outdir, seed: int | None
     from msdem.tersoff.params import TersoffParams
 
     comm = comm or SerialComm()
+    if Path(outdir).exists() and not Path(outdir).is_dir():  # before the run, not at its first write
+        raise InputError(f"--outdir {outdir}: exists and is not a folder")
     dem = dem_settings(config)
     if scene not in dem["scenes"]:
         raise InputError(f"dem.scenes: unknown scene {scene!r}; configured: {sorted(dem['scenes'])}")

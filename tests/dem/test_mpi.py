@@ -240,8 +240,29 @@ def test_two_ranks_match_the_serial_run(tmp_path, scene, partition):
 
 @pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (the mpich wheel provides one)")
 def test_one_failing_rank_stops_them_all(tmp_path):
-    """Rank 0 cannot write its outputs (the output folder is a file): it must abort both ranks, not
-    leave rank 1 waiting at the final barrier."""
+    """Only rank 0 writes the outputs, and here it cannot (the netCDF file's name is taken by a folder):
+    it must abort both ranks, not leave rank 1 waiting at the final barrier. No checkpoints, so no
+    other rank writes anything."""
+    if importlib.util.find_spec("mpi4py") is None:
+        pytest.skip("mpi4py not installed")
+    config = {**yaml.safe_load((ROOT / "config" / "ci.yaml").read_text()), **CONFIG}
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+    (tmp_path / "out" / "tension_small.nc").mkdir(parents=True)
+    (tmp_path / "out" / "tension_small.nc" / "keep").write_text("a non-empty folder where the output file goes")
+    cmd = [MPIEXEC, "-n", "2", sys.executable, "-m", "msdem.cli", "dem", "--config", str(tmp_path / "config.yaml"),
+           "--scene", "tension_small", "--potential", str(POTENTIAL), "--outdir", str(tmp_path / "out"),
+           "--threads", "1", "--checkpoint-every", "0"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "NUMBA_NUM_THREADS": "1"})
+    assert proc.returncode != 0
+    assert "msdem: error (rank 0):" in proc.stderr
+    assert "(rank 1)" not in proc.stderr
+    assert not (tmp_path / "out" / "summary.json").exists()
+
+
+def test_an_outdir_that_is_a_file_stops_every_rank_before_the_run(tmp_path):
+    """Every rank writes its checkpoint into the output folder: a file there is refused before the run
+    (by whichever rank reports first), not at the first checkpoint."""
     if importlib.util.find_spec("mpi4py") is None:
         pytest.skip("mpi4py not installed")
     config = {**yaml.safe_load((ROOT / "config" / "ci.yaml").read_text()), **CONFIG}
@@ -253,7 +274,8 @@ def test_one_failing_rank_stops_them_all(tmp_path):
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300,
                           env={**os.environ, "NUMBA_NUM_THREADS": "1"})
     assert proc.returncode != 0
-    assert "msdem: error (rank 0):" in proc.stderr
+    assert f"--outdir {tmp_path / 'blocked'}: exists and is not a folder" in proc.stderr
+    assert (tmp_path / "blocked").read_text().startswith("a file")
 
 
 def test_checkpoint_file_is_never_absent_while_saving(tmp_path, monkeypatch):
