@@ -197,6 +197,7 @@ EXEMPT = {
     "msdem/scenes/run.py::run_scene::dem.scenes: unknown scene": "the --scene argument of a command",
     "msdem/scenes/run.py::run_scene::dem.scenes.{}.potential: 'paper' needs": "the --potential argument",
     "msdem/scenes/run.py::run_scene::--vtu": "the --vtu flag of a command",
+    "msdem/scenes/run.py::run_scene::--outdir": "the --outdir argument of a command (tests/dem/test_mpi.py)",
     "msdem/scenes/run.py::run_scene::{}: the linear rerun took dt": "an internal consistency check",
     "msdem/scenes/run.py::_crystal_reference": "the LAMMPS reference file given (an input file)",
     "msdem/scenes/core.py::run_wave::{} wave: the {} front reached only": "the dynamics: how far the front ran",
