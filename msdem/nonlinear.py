@@ -274,6 +274,81 @@ def elastic_constants_fast(params: TersoffParams, a0_A: float, *, strain_step: f
     return out
 
 
+def uniaxial_strain_stress_fast(params: TersoffParams, a0_A: float, direction, strains, *,
+                                fmax_eV_A: float = 1e-9, shift_step_A: float = 1e-5) -> np.ndarray:
+    """σ_nn (GPa, tension positive) under uniaxial strain F = I + ε n⊗n about the cubic crystal of lattice
+    constant a0_A (its zero-stress one: on the exact-fit family, the target a*), the sublattice shift
+    relaxed: `uniaxial_strain_stress` on the numba kernel (Newton on the exact ∂E/∂u, its Hessian by
+    central differences of step `shift_step_A` Å), all strains in one compiled call, for the fit's
+    held-out score. The neighbour list is built at the reference with a skin of max|ε| (R + D) + 0.3 Å,
+    which no pair inside the cutoff at any of the strains can lie beyond."""
+    from msdem.nonlinear_kernels import uniaxial_curve
+    from msdem.tersoff.kernel import NeighborList
+
+    eps = np.ascontiguousarray(np.asarray(strains, float).ravel())
+    if eps.size and np.max(np.abs(eps)) > MAX_STRAIN:
+        raise ValueError(f"uniaxial strain {eps[np.argmax(np.abs(eps))]} is beyond the range ±{MAX_STRAIN}")
+    n = np.asarray(direction, float)
+    n = np.ascontiguousarray(n / np.linalg.norm(n))
+    sites, cell = a0_A * PRIM_SITES, a0_A * PRIM_CELL
+    reach = float(np.max(np.abs(eps), initial=0.0))
+    nl = NeighborList(params.cutoff, reach / (1.0 - reach) * params.cutoff + 0.3)
+    nl.update(sites, cell, (True, True, True))
+    out = np.empty(eps.size)
+    worst = uniaxial_curve(params.as_array(), float(a0_A), np.ascontiguousarray(sites, float),
+                           np.ascontiguousarray(cell, float), nl.count, nl.nbr_j, nl.nbr_shift, n, eps,
+                           float(shift_step_A), float(fmax_eV_A), 50, out)
+    if worst >= fmax_eV_A:
+        raise RuntimeError(f"uniaxial strain along {direction}: the sublattice did not relax below {fmax_eV_A} eV/Å "
+                           f"in 50 Newton steps (force {worst:.3g} eV/Å)")
+    return out * EV_PER_A3_TO_GPA
+
+
+def relaxed_tangent_mandel(params: TersoffParams, a0_A: float, strains_mandel, *, strain_step: float = 1e-5,
+                           shift_step_A: float = 1e-5, fmax_eV_A: float = 1e-10) -> tuple[np.ndarray, np.ndarray]:
+    """(K (k, 6, 6) in Pa, S (k, 6) in Pa), Mandel: the relaxed tangent dS/dE and the relaxed second
+    Piola–Kirchhoff stress of the diamond crystal at each Green–Lagrange strain E (Mandel 6-vectors, the
+    cube frame of the crystal of lattice constant a0_A), on the 2-atom primitive cell: the sublattice shift
+    relaxed by Newton steps, then K = W_EE − W_Eu W_uu⁻¹ W_uE (central differences of the exact numba ∂W/∂E
+    and ∂W/∂u). On the homogeneous (Cauchy–Born) branch this is the tangent of any n-cell sample relaxed at
+    that strain: the exact tangents of the shared coupling's stored states (msdem.dem.coupling). The
+    neighbour list is built at the reference with a skin that covers the largest stretch."""
+    from msdem.nonlinear_kernels import relaxed_tangents
+    from msdem.tersoff.kernel import NeighborList
+
+    x = np.atleast_2d(np.asarray(strains_mandel, float))
+    r2 = np.sqrt(2.0)
+    voigt = np.ascontiguousarray(np.column_stack([x[:, :3], r2 * x[:, 3:]]))  # engineering shears 2E_ij
+    lam = [np.linalg.eigvalsh(np.eye(3) + 2.0 * strain_tensor(v)) for v in voigt]
+    stretch_max = float(np.sqrt(max((float(np.max(v)) for v in lam), default=1.0)))
+    stretch_min = float(np.sqrt(min((float(np.min(v)) for v in lam), default=1.0)))
+    if stretch_min <= 0.5:
+        raise ValueError(f"strain too large for the primitive-cell tangent (smallest stretch {stretch_min:.3g})")
+    sites, cell = a0_A * PRIM_SITES, a0_A * PRIM_CELL
+    nl = NeighborList(params.cutoff, params.cutoff * (1.0 / stretch_min - 1.0) + 0.3)
+    nl.update(sites, cell, (True, True, True))
+    k = len(voigt)
+    kv, sv, force = np.empty((k, 6, 6)), np.empty((k, 6)), np.empty(k)
+    relaxed_tangents(params.as_array(), float(a0_A), np.ascontiguousarray(sites, float), np.ascontiguousarray(cell, float),
+                     nl.count, nl.nbr_j, nl.nbr_shift, voigt, float(strain_step), float(shift_step_A), float(fmax_eV_A),
+                     50, kv, sv, force)
+    if np.any(force >= fmax_eV_A):
+        raise RuntimeError(f"primitive-cell tangent: the sublattice did not relax below {fmax_eV_A} eV/Å "
+                           f"(force {np.max(force):.3g} eV/Å)")
+    ds = np.array([1.0, 1.0, 1.0, r2, r2, r2])
+    pa = EV_PER_A3_TO_GPA * 1e9
+    return ds[None, :, None] * kv * ds[None, None, :] * pa, sv * ds * pa
+
+
+def uniaxial_modulus(c11_gpa: float, c12_gpa: float, c44_gpa: float, direction) -> float:
+    """n_i n_j n_k n_l C_ijkl (GPa) of a cubic crystal: the slope dσ_nn/dε at ε = 0 of uniaxial strain along n
+    (C11 along [100], (C11 + C12 + 2 C44)/2 along [110], (C11 + 2 C12 + 4 C44)/3 along [111])."""
+    n = np.asarray(direction, float)
+    n = n / np.linalg.norm(n)
+    s4 = float(np.sum(n**4))
+    return c11_gpa * s4 + (c12_gpa + 2.0 * c44_gpa) * (1.0 - s4)
+
+
 def bulk_modulus_derivative(params: TersoffParams) -> dict:
     """B (GPa) and B′ = dB/dP at zero pressure from the exact E(V) of the cubic crystal."""
     import jax
@@ -397,7 +472,8 @@ def load_dft_record(path) -> dict:
     """The relaxed third-order constants and B′ of a DFT nonlinear record (config/reference/
     silicon_nonlinear_pyscf.json, `msdem nonlinear-references`): {"constants_GPa", "second_order_GPa" (C11, C12,
     C44 of the same differences), "B_prime" (None where the record has no equation of state yet), "source",
-    "k_converged"}."""
+    "k_converged", "curves" ({direction: {strain, sigma_nn_GPa, k_uncertainty_GPa}} of the uniaxial-strain curves
+    the record has; `_record_curve`)}."""
     import json
 
     from msdem.errors import InputError
@@ -409,6 +485,7 @@ def load_dft_record(path) -> dict:
                "second_order_GPa": {k: float(v) for k, v in data["toec"]["second_order_GPa"].items()},
                "B_prime": float(data["B_prime"]["value"]) if "B_prime" in data else None,
                "k_converged": bool(data["k_converged"]),
+               "curves": {d: _record_curve(data[f"uniaxial_{d}"]) for d in DIRECTIONS if f"uniaxial_{d}" in data},
                "source": (f"PySCF {data['settings']['xc']}, {data['settings']['basis']}, {data['settings']['pseudo']}, "
                           f"k-mesh {'x'.join(map(str, data['settings']['kmesh']))} ({path}), static lattice")}
     except OSError as exc:
@@ -417,6 +494,16 @@ def load_dft_record(path) -> dict:
         raise InputError(f"{path}: not a DFT nonlinear record (toec.values_GPa C111..C456, settings, k_converged "
                          f"expected; {exc!r})") from exc
     return out
+
+
+def _record_curve(c: dict) -> dict:
+    """One uniaxial curve of a DFT record: the main mesh's strains and σ_nn, and per check strain its k
+    uncertainty, |the finer mesh's change| where the record has that strain on the finer mesh, else |the coarser
+    mesh's change| (the error of the coarser mesh, an upper estimate of the main mesh's)."""
+    unc = {float(e): abs(float(v)) for e, v in c.get("k_change_GPa", {}).items()}
+    unc.update({float(e): abs(float(v)) for e, v in c.get("k_change_fine_GPa", {}).items()})
+    return {"strain": [float(e) for e in c["main"]["strain"]], "sigma_nn_GPa": [float(x) for x in c["main"]["sigma_nn_GPa"]],
+            "k_uncertainty_GPa": unc}
 
 
 def dft_record_path(path, data: dict | None = None):
@@ -458,7 +545,71 @@ def load_nonlinear_reference(path) -> dict:
     ref = {"entries": out, "sign_tolerance_GPa": sign_tol, "experiment": data}
     if data.get("dft_record"):
         ref["dft"] = load_dft_record(dft_record_path(path, data))
+    if score.get("curves"):
+        if "dft" not in ref:
+            raise InputError(f"{path}: score.curves needs a dft_record (the curves are the record's)")
+        ref["curves_missing"] = _curve_entries(out, score["curves"], ref["dft"], path)
     return ref
+
+
+def _curve_entries(out: dict, spec: dict, dft: dict, path) -> list[str]:
+    """Add to `out` the uniaxial-curve entries of the score's `curves` block (directions, max_strain, scale_GPa,
+    weight): per direction the record has, one entry per record strain with |ε| <= max_strain, keyed
+    `curve_key(direction, ε)`, whose value is the record's nonlinear part σ_nn(ε) − M ε (M = `uniaxial_modulus`
+    of the record's own C11, C12, C44: the targets hold the linear part, the curve scores the rest). Each point
+    weighs weight/√n (a whole curve weighs as one entry of that weight); its scale is hypot(scale_GPa, the
+    curve's largest k uncertainty within max_strain). Returns the directions the record lacks."""
+    from msdem.errors import InputError
+
+    try:
+        directions = [str(d) for d in spec["directions"]]
+        max_strain, scale, weight = float(spec["max_strain"]), float(spec["scale_GPa"]), float(spec["weight"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(f"{path}: score.curves: directions, max_strain, scale_GPa and weight expected ({exc!r})") from exc
+    if unknown := set(directions) - set(DIRECTIONS):
+        raise InputError(f"{path}: score.curves.directions: {sorted(unknown)}: expected among {sorted(DIRECTIONS)}")
+    if scale <= 0 or weight < 0 or not 0 < max_strain <= MAX_STRAIN:
+        raise InputError(f"{path}: score.curves: scale_GPa > 0, weight >= 0 and 0 < max_strain <= {MAX_STRAIN} expected")
+    c2 = dft["second_order_GPa"]
+    missing = []
+    for d in directions:
+        curve = dft["curves"].get(d)
+        if curve is None:
+            missing.append(d)
+            continue
+        m = uniaxial_modulus(c2["C11"], c2["C12"], c2["C44"], DIRECTIONS[d])
+        pts = [(e, s) for e, s in zip(curve["strain"], curve["sigma_nn_GPa"]) if abs(e) <= max_strain + 1e-12]
+        unc = max((u for e, u in curve["k_uncertainty_GPa"].items() if abs(e) <= max_strain + 1e-12), default=0.0)
+        for e, s in pts:
+            out[curve_key(d, e)] = {"value": s - m * e, "weight": float(weight / np.sqrt(len(pts))),
+                                    "scale": float(np.hypot(scale, unc)), "direction": d, "strain": e,
+                                    "k_uncertainty_GPa": unc}
+    return missing
+
+
+def curve_key(direction: str, strain: float) -> str:
+    """The score's key of the nonlinear part of σ_nn at uniaxial strain `strain` along `direction`."""
+    return f"sigma_nl_{direction}_{strain:+.4f}"
+
+
+def nonlinear_values(params: TersoffParams, a0_A: float, keys) -> dict:
+    """{key: value} of the scored nonlinear entries `keys` of a set at a0_A: the relaxed third-order constants
+    and B′ (`elastic_constants_fast`), and the curve entries (`curve_key`: σ_nn(ε) − M ε of
+    `uniaxial_strain_stress_fast`, M the set's own relaxed `uniaxial_modulus`)."""
+    c = elastic_constants_fast(params, a0_A)
+    out = {k: c[k] for k in keys if k in c}
+    curves: dict = {}
+    for k in keys:
+        if k.startswith("sigma_nl_"):
+            d, e = k[len("sigma_nl_"):].split("_")
+            curves.setdefault(d, []).append((k, float(e)))
+    for d, pts in curves.items():
+        sig = uniaxial_strain_stress_fast(params, a0_A, DIRECTIONS[d], [e for _, e in pts])
+        m = uniaxial_modulus(c["C11"], c["C12"], c["C44"], DIRECTIONS[d])
+        out.update({k: float(s - m * e) for (k, e), s in zip(pts, sig)})
+    if unknown := set(keys) - set(out):
+        raise KeyError(f"no nonlinear property {sorted(unknown)}")
+    return out
 
 
 #: the verdict's words for a constant that contradicts both references (the screen rejects it)

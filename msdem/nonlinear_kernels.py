@@ -93,3 +93,110 @@ def constants(p, a0, sites, cell, count, nbr_j, nbr_shift, h, shift_h, relaxed):
     out[8] = (g(4, 1.0, 5, 1.0)[3] - g(4, 1.0, 5, -1.0)[3] - g(4, -1.0, 5, 1.0)[3]
               + g(4, -1.0, 5, -1.0)[3]) / (4.0 * hh)
     return out
+
+
+@nb.njit(cache=True)
+def uniaxial_curve(p, a0, sites, cell, count, nbr_j, nbr_shift, n, strains, shift_h, fmax, max_iter, out):
+    # σ_nn (eV/Å³) of F = I + ε n⊗n for each ε of `strains`, the second site's shift u relaxed by Newton
+    # steps on ∂E/∂u with its Hessian from central differences (step shift_h Å) until |force| < fmax
+    # (eV/Å); returns the largest remaining force. See msdem.nonlinear.uniaxial_strain_stress_fast.
+    forces = np.empty((2, 3))
+    virial = np.empty((3, 3))
+    worst = 0.0
+    for m in range(strains.shape[0]):
+        f = np.eye(3)
+        for i in range(3):
+            for j in range(3):
+                f[i, j] += strains[m] * n[i] * n[j]
+        cf = cell @ f.T
+        u = np.zeros(3)
+        grad = np.empty(3)
+        hess = np.empty((3, 3))
+        for it in range(max_iter + 1):
+            pos = sites.copy()
+            pos[1, :] += u
+            energy_forces_virial(pos @ f.T, cf, count, nbr_j, nbr_shift, p, forces, virial)
+            force = np.max(np.abs(forces[1]))
+            if force < fmax or it == max_iter:
+                break
+            grad[:] = -(f.T @ forces[1])  # ∂E/∂u
+            for k in range(3):
+                pk = sites.copy()
+                pk[1, :] += u
+                pk[1, k] += shift_h
+                energy_forces_virial(pk @ f.T, cf, count, nbr_j, nbr_shift, p, forces, virial)
+                gp = -(f.T @ forces[1])
+                pk[1, k] -= 2.0 * shift_h
+                energy_forces_virial(pk @ f.T, cf, count, nbr_j, nbr_shift, p, forces, virial)
+                hess[:, k] = (gp + f.T @ forces[1]) / (2.0 * shift_h)
+            u -= np.linalg.solve(0.5 * (hess + hess.T), grad)
+        worst = max(worst, force)
+        jac = np.linalg.det(f)
+        v0 = a0 ** 3 / 4.0
+        sig = 0.0
+        for i in range(3):
+            for j in range(3):
+                sig += n[i] * virial[i, j] * n[j]
+        out[m] = sig / (v0 * jac)
+    return worst
+
+
+@nb.njit(cache=True)
+def _relax_shift(p, a0, sites, cell, count, nbr_j, nbr_shift, v, u, shift_h, fmax, max_iter):
+    # u (in place) relaxed at Voigt strain v by Newton steps on ∂W/∂u (its Hessian by central differences);
+    # returns the largest force left on the second site (eV/Å)
+    s, du, s2, du2 = np.empty(6), np.empty(3), np.empty(6), np.empty(3)
+    w_uu = np.empty((3, 3))
+    v0 = a0 ** 3 / 4.0
+    f = stretch(v)
+    finv_t = np.linalg.inv(f).T
+    force = 0.0
+    for it in range(max_iter + 1):
+        strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, u, s, du)
+        force = np.max(np.abs(finv_t @ du)) * v0  # ∂W/∂u = −Fᵀ f₂ / V0
+        if force < fmax or it == max_iter:
+            break
+        for k in range(3):
+            d = u.copy()
+            d[k] += shift_h
+            strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, d, s2, du2)
+            d[k] -= 2.0 * shift_h
+            strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, d, s, du)
+            w_uu[:, k] = (du2 - du) / (2.0 * shift_h)
+        strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, u, s, du)
+        u -= np.linalg.solve(0.5 * (w_uu + w_uu.T), du)
+    return force
+
+
+@nb.njit(cache=True)
+def relaxed_tangents(p, a0, sites, cell, count, nbr_j, nbr_shift, strains, h, shift_h, fmax, max_iter,
+                     out_k, out_s, out_force):
+    # for each Voigt strain v of `strains` (k, 6): the sublattice shift relaxed (from u = 0), the relaxed
+    # second Piola–Kirchhoff stress S (eV/Å³, Voigt) and the relaxed tangent dS/dv = W_vv − W_vu W_uu⁻¹ W_uv
+    # (central differences of the exact ∂W/∂v and ∂W/∂u, steps h in strain and shift_h Å in u); the force
+    # left after relaxing (eV/Å). See msdem.nonlinear.relaxed_tangent_mandel.
+    s, du, s2, du2 = np.empty(6), np.empty(3), np.empty(6), np.empty(3)
+    w_vv, w_uv, w_uu = np.empty((6, 6)), np.empty((3, 6)), np.empty((3, 3))
+    for m in range(strains.shape[0]):
+        v = strains[m].copy()
+        u = np.zeros(3)
+        out_force[m] = _relax_shift(p, a0, sites, cell, count, nbr_j, nbr_shift, v, u, shift_h, fmax, max_iter)
+        strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, u, s, du)
+        out_s[m] = s
+        for j in range(6):
+            vj = v.copy()
+            vj[j] += h
+            strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, vj, u, s2, du2)
+            vj[j] -= 2.0 * h
+            strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, vj, u, s, du)
+            w_vv[:, j] = (s2 - s) / (2.0 * h)
+            w_uv[:, j] = (du2 - du) / (2.0 * h)
+        for k in range(3):
+            d = u.copy()
+            d[k] += shift_h
+            strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, d, s2, du2)
+            d[k] -= 2.0 * shift_h
+            strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, d, s, du)
+            w_uu[:, k] = (du2 - du) / (2.0 * shift_h)
+        w_uu = 0.5 * (w_uu + w_uu.T)
+        out_k[m] = 0.5 * (w_vv + w_vv.T) - w_uv.T @ np.linalg.solve(w_uu, w_uv)

@@ -34,8 +34,16 @@ C11_GPa: 165.6
 # The screen rejects a constant that contradicts both it and experiment in sign (sign_tolerance_GPa from
 # each); the scored values stay experiment's (the record's C111 k-check does not pass yet: docs/results.md).
 dft_record: silicon_nonlinear_pyscf.json
+# curves: the uniaxial-strain curves of the DFT record (issue 29: the shock Hugoniot's input), scored by their
+# nonlinear part σ_nn(ε) − M ε, M the uniaxial modulus of each side's own C11, C12, C44 (the targets hold the
+# linear part; the DFT's C11 is not the targets'), at the record's strains with |ε| <= max_strain.
+#   scale_GPa 0.32: what the constants' scale (100 GPa) moves σ at the range's end, ½ · 100 GPa · 0.08²,
+#     combined (hypot) with the curve's own k uncertainty (its largest k-check change within the range)
+#   weight 1: each curve (all its points together) weighs as one third-order constant does
+# A direction the record does not have yet is left out of the score (the screen and the report name it).
 score:
   scale_GPa: 100.0
   weight: 1.0
   B_prime: {scale: 0.42, weight: 1.0}
   sign_tolerance_GPa: 60.0
+  curves: {directions: ["100", "111"], max_strain: 0.08, scale_GPa: 0.32, weight: 1.0}

@@ -8,8 +8,10 @@ Properties the seven targets never see (config/reference/silicon_transferability
     E_vac                                relaxed vacancy formation energy (216-atom cube), eV
 
 With a nonlinear reference (fit.manifold.nonlinear_reference) the six relaxed third-order constants
-C111 … C456 and B′ at a* join them (msdem.nonlinear.elastic_constants_fast, the gradient by central
-differences in the parameters), each with an absolute scale instead of |ref|.
+C111 … C456 and B′ at a* join them (msdem.nonlinear.elastic_constants_fast), and, where its score has a
+`curves` block, the nonlinear part σ_nn(ε) − M ε of the DFT record's uniaxial-strain curves
+(msdem.nonlinear.nonlinear_values); the gradient by central differences in the parameters, each with an
+absolute scale instead of |ref|.
 
 H = Σ_k (w_k (calc_k − ref_k)/s_k)² / Σ_k w_k² over the references with weight > 0 (the Γ optical
 phonon is not among them: for this functional form the targets C44⁰ and C44 fix it, so it cannot
@@ -90,15 +92,16 @@ def weighted_score(calc: dict, entries: dict) -> float:
 
 
 def nonlinear_and_grad(params, a_star_A: float, keys, rel_step: float = 1e-4) -> tuple[dict, dict]:
-    """({key: value}, {key: d value/dp (14,)}) of the relaxed third-order constants and B′ at a*
-    (msdem.nonlinear.elastic_constants_fast), the gradient by central differences in each of the
-    free parameters (FREE_DEFAULT; relative step `rel_step`: the constants' round-off, ~4e-7 GPa, over
-    1e-4 of a parameter leaves ~1e-5 of the derivative, the O(step²) truncation less): 23 evaluations,
-    about 0.1 s."""
-    from msdem.nonlinear import elastic_constants_fast
+    """({key: value}, {key: d value/dp (14,)}) of the scored nonlinear entries at a*: the relaxed third-order
+    constants, B′ and the uniaxial-curve entries (msdem.nonlinear.nonlinear_values), the gradient by central
+    differences in each of the free parameters (FREE_DEFAULT; relative step `rel_step`: the constants'
+    round-off, ~4e-7 GPa, over 1e-4 of a parameter leaves ~1e-5 of the derivative, the O(step²) truncation
+    less): 23 evaluations, about 0.1 s."""
+    from msdem.nonlinear import nonlinear_values
     from msdem.tersoff.params import FREE_DEFAULT, LAMMPS_FIELDS
 
-    calc = elastic_constants_fast(params, a_star_A)
+    keys = tuple(keys)
+    calc = nonlinear_values(params, a_star_A, keys)
     grad = {k: np.zeros(len(LAMMPS_FIELDS)) for k in keys}
     x0 = params.vector(FREE_DEFAULT)
     for i, name in enumerate(FREE_DEFAULT):
@@ -106,11 +109,11 @@ def nonlinear_and_grad(params, a_star_A: float, keys, rel_step: float = 1e-4) ->
         up, down = x0.copy(), x0.copy()
         up[i] += h
         down[i] -= h
-        cu = elastic_constants_fast(params.with_vector(up, FREE_DEFAULT), a_star_A)
-        cd = elastic_constants_fast(params.with_vector(down, FREE_DEFAULT), a_star_A)
+        cu = nonlinear_values(params.with_vector(up, FREE_DEFAULT), a_star_A, keys)
+        cd = nonlinear_values(params.with_vector(down, FREE_DEFAULT), a_star_A, keys)
         for k in keys:
             grad[k][LAMMPS_FIELDS.index(name)] = (cu[k] - cd[k]) / (2.0 * h)
-    return {k: calc[k] for k in keys}, grad
+    return calc, grad
 
 
 class HeldOut:

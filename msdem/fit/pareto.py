@@ -198,10 +198,9 @@ def independent_record(params, targets: dict, reference: dict, fd_step: float = 
         calc[f"gamma_{miller}"] = tr.surface_energy(params, a0, miller)["gamma_J_m2"]
     calc["E_vac"] = tr.vacancy_formation(params, a0)["E_vac_eV"]
     if nonlinear:  # at the set's own a0 (the front holds a0 = a*), by the same differences of the numba stress
-        from msdem.nonlinear import elastic_constants_fast
+        from msdem.nonlinear import nonlinear_values
 
-        c3 = elastic_constants_fast(params, a0)
-        calc.update({k: c3[k] for k in nonlinear})
+        calc.update(nonlinear_values(params, a0, tuple(nonlinear)))
     return {"target_rms_rel": float(np.sqrt(np.mean(np.square(list(rel.values()))))), "rel_errors": rel,
             "a0_A": a0, "calc": calc, "heldout_score": heldout_score(calc, reference, nonlinear),
             "beta_tin_c_over_a": bt["c_over_a"]}
@@ -287,6 +286,13 @@ INDEPENDENT_TOL = {"dE_sc": 1e-6, "dE_beta_tin": 1e-6, "dE_bcc": 1e-6, "dE_fcc":
                    "gamma_111": 1e-6, "E_vac": 1e-5, "target_rms_rel": 1e-8,
                    # the nonlinear entries (GPa; B′ 1): differences at the set's own a0 against a* (equal to 1e-12 Å)
                    **{k: 1e-3 for k in ("C111", "C112", "C123", "C144", "C155", "C456")}, "B_prime": 1e-5}
+#: a uniaxial-curve entry's tolerance (GPa): the same numba curve at a0 against a*, and the fast moduli's O(h²)
+CURVE_TOL_GPA = 1e-5
+
+
+def independent_tolerance(key: str) -> float:
+    """INDEPENDENT_TOL's tolerance of an entry, CURVE_TOL_GPA for a curve point (msdem.nonlinear.curve_key)."""
+    return CURVE_TOL_GPA if key.startswith("sigma_nl_") else INDEPENDENT_TOL[key]
 
 
 def load_candidates(list_path, nc_path) -> list[dict]:
@@ -376,12 +382,12 @@ def run_pareto(targets: dict, config: dict, fit_json: dict, candidates: list, ou
     out["score_at_published_rms"] = {k: score_at(rows, c["target_rms_rel"]) for k, c in published.items()}
     failures = check_front([{**r, "weight": np.inf if r["weight"] is None else r["weight"]} for r in rows],
                            screen_score)
-    failures += [f"independent recomputation: {k} differs by up to {v:.3g} (tolerance {INDEPENDENT_TOL[k]:g})"
-                 for k, v in diffs.items() if v > INDEPENDENT_TOL[k]]
+    failures += [f"independent recomputation: {k} differs by up to {v:.3g} (tolerance {independent_tolerance(k):g})"
+                 for k, v in diffs.items() if v > independent_tolerance(k)]
     if abs(start["heldout_score"] - screen_score) > 1e-6:
         out["start"]["note"] = ("the walk's own score differs from the screen's for the same set: its warm-started "
                                 "relaxations followed another local minimum (β-tin c/a)")
-    out["checks"] = {"failures": failures, "independent_max_abs_diff": diffs, "tolerances": INDEPENDENT_TOL}
+    out["checks"] = {"failures": failures, "independent_max_abs_diff": diffs, "tolerances": {k: independent_tolerance(k) for k in diffs}}
     for f in failures:
         log.warning("pareto front: %s", f)
     out["wall_s"] = {"front": t_front, "independent": time.perf_counter() - t0 - t_front,

@@ -344,7 +344,7 @@ def _heldout_comparison(loss: LossFunction, fit: dict, walked: dict, walks) -> d
     the walked candidates, with the polytype-only score and the nonlinear constants beside it: the points
     of the trade-off figure (msdem/report/fit_transfer.py) and the report's nonlinear table."""
     from msdem.fit.heldout import score_entries, weighted_score
-    from msdem.nonlinear import TOEC_KEYS, elastic_constants_fast
+    from msdem.nonlinear import TOEC_KEYS, elastic_constants_fast, nonlinear_values
     from msdem.properties import diamond_properties, equilibrium_lattice_constant
     from msdem.stability import transferability as tr
 
@@ -369,10 +369,12 @@ def _heldout_comparison(loss: LossFunction, fit: dict, walked: dict, walks) -> d
         calc["gamma_111"] = tr.surface_energy(p, a0, "111")["gamma_J_m2"]
         calc["E_vac"] = tr.vacancy_formation(p, a0)["E_vac_eV"]
         nonlinear = elastic_constants_fast(p, a0)
-        calc.update({k: nonlinear[k] for k in nl_entries})
+        calc.update(nonlinear_values(p, a0, tuple(nl_entries)) if nl_entries else {})
+        curves = {k: r for k, r in nl_entries.items() if "direction" in r and r["weight"] > 0}
         out[name] = {"target_rms_rel": float(np.sqrt(np.mean(np.square(rel)))), "a0_A": a0,
                      "heldout_score": weighted_score(calc, score_entries(ref, nl_entries)),
                      "polytype_score": weighted_score(calc, score_entries(ref)), "calc": calc,
+                     **({"curve_score": weighted_score(calc, curves)} if curves else {}),
                      "nonlinear": {k: nonlinear[k] for k in (*TOEC_KEYS, "B_prime", "beta_100")},
                      "beta_tin_c_over_a": s["beta_tin"]["c_over_a"]}
     for w in walks:

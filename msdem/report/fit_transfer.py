@@ -86,25 +86,47 @@ def nonlinear_lines(fit: dict, comp: dict) -> list[str]:
           "central differences of the exact stress along the relaxation path (msdem.nonlinear.elastic_constants_fast, "
           "held to the exact JAX derivatives by tests/properties/test_nonlinear.py). β₁₀₀ = −(3C11 + C111)/C11 > 0: "
           "compressive [100] waves steepen into shocks.", "",
-          "| set | " + " | ".join(TOEC_KEYS) + " | B′ | β₁₀₀ | RMS vs exp. | polytype score | held-out score | verdict |",
-          "|---|" + "---|" * (len(TOEC_KEYS) + 7)]
+          *curve_lines(ref),
+          "| set | " + " | ".join(TOEC_KEYS) + " | B′ | β₁₀₀ | RMS vs exp. | curve score | polytype score | held-out score "
+          "| verdict |",
+          "|---|" + "---|" * (len(TOEC_KEYS) + 8)]
     e = exp["constants_GPa"]
     beta_exp = -(3.0 * exp["C11_GPa"] + e["C111"]) / exp["C11_GPa"]
     ln.append("| experiment | " + " | ".join(f"{e[k]:.0f}" for k in TOEC_KEYS) + f" | {exp['B_prime']:.2f} | "
-              f"{beta_exp:.2f} | – | – | – | – |")
+              f"{beta_exp:.2f} | – | – | – | – | – |")
     if dft:
         d, bp = dft["constants_GPa"], dft["B_prime"]
         rms_dft = float(np.sqrt(np.mean([(d[k] - e[k]) ** 2 for k in TOEC_KEYS])))
         ln.append("| DFT (static lattice) | " + " | ".join(f"{d[k]:.0f}" for k in TOEC_KEYS) + " | "
-                  + (f"{bp:.2f}" if bp is not None else "–") + f" | – | {rms_dft:.0f} | – | – | – |")
+                  + (f"{bp:.2f}" if bp is not None else "–") + f" | – | {rms_dft:.0f} | – | – | – | – |")
     for name, c in sets.items():
         rms = float(np.sqrt(np.mean([(c[k] - e[k]) ** 2 for k in TOEC_KEYS])))
         reasons = nonlinear_verdict(c, ref)
         verdict = "; ".join(r.split(":")[0] for r in reasons) if reasons else "agrees in sign"
         ln.append(f"| {name} | " + " | ".join(f"{c[k]:.0f}" for k in TOEC_KEYS) + f" | {c['B_prime']:.2f} | "
-                  f"{c['beta_100']:.2f} | {rms:.0f} | {comp[name].get('polytype_score', float('nan')):.3f} | "
+                  f"{c['beta_100']:.2f} | {rms:.0f} | "
+                  + (f"{comp[name]['curve_score']:.3f}" if "curve_score" in comp[name] else "–")
+                  + f" | {comp[name].get('polytype_score', float('nan')):.3f} | "
                   f"{comp[name]['heldout_score']:.3f} | {verdict} |")
     return ln
+
+
+def curve_lines(ref: dict) -> list[str]:
+    """What the held-out score takes from the DFT record's uniaxial curves (the reference's score.curves)."""
+    pts = {k: r for k, r in ref["entries"].items() if "direction" in r}
+    if not pts and not ref.get("curves_missing"):
+        return []
+    dirs = sorted({r["direction"] for r in pts.values()})
+    text = ("The held-out score also takes the nonlinear part σ_nn(ε) − M ε of the DFT record's uniaxial-strain "
+            "curves (M the uniaxial modulus of each side's own C11, C12, C44): "
+            + "; ".join(f"[{d}] at ε = " + ", ".join(f"{100 * r['strain']:+.1f}" for r in pts.values()
+                                                   if r["direction"] == d) + " %, scale "
+                        f"{next(r['scale'] for r in pts.values() if r['direction'] == d):.2f} GPa" for d in dirs)
+            + "; each curve weighs as one constant. The curve score is the RMS of (calc − DFT)/scale over those points.")
+    if ref.get("curves_missing"):
+        text += (" Not scored: the record has no curve along " + ", ".join(f"[{d}]" for d in ref["curves_missing"])
+                 + " yet.")
+    return [text, ""]
 
 
 def pareto_lines(pareto: dict, comp: dict) -> list[str]:

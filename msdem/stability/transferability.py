@@ -299,7 +299,7 @@ def transferability(params, reference=None, name: str = "candidate", potential: 
 
     e_dia = TersoffNumba(params).compute(a0 * PRIM_SITES, a0 * PRIM_CELL)[0] / 2.0
     m["diamond"] = {"a0_A": a0, "V_A3": a0**3 / 8.0, "E_eV_atom": e_dia}
-    calc = {}
+    calc, nl_ref = {}, None
     try:
         structures = {k: cubic_structure(params, k) for k in ("sc", "bcc", "fcc")}
         structures["beta_tin"] = beta_tin(params)
@@ -316,10 +316,14 @@ def transferability(params, reference=None, name: str = "candidate", potential: 
         calc["nu_gamma_optical"] = gamma_optical_THz(diamond_phonopy(params, a0, supercell=2))
         m["gamma_optical_THz"] = calc["nu_gamma_optical"]
         if nonlinear_reference:
-            from msdem.nonlinear import elastic_constants_fast
+            from msdem.nonlinear import elastic_constants_fast, load_nonlinear_reference, nonlinear_values
 
+            nl_ref = load_nonlinear_reference(nonlinear_reference)
             m["nonlinear"] = elastic_constants_fast(params, a0)
             calc.update({k: m["nonlinear"][k] for k in NONLINEAR_PROPERTIES})
+            curve_keys = [k for k, r in nl_ref["entries"].items() if "direction" in r]
+            m["curves"] = nonlinear_values(params, a0, curve_keys) if curve_keys else {}
+            calc.update(m["curves"])
     except Exception as exc:  # noqa: BLE001 - a broken candidate must not stop the screen
         record.update(status=UNSTABLE, reasons=[f"transferability calculation failed: {type(exc).__name__}: {exc}"])
         record["score"] = "inf"
@@ -327,17 +331,25 @@ def transferability(params, reference=None, name: str = "candidate", potential: 
 
     # the table against the references, and the score
     rows, num, den = [], 0.0, 0.0
-    nl_ref = None
-    if nonlinear_reference:
-        from msdem.nonlinear import load_nonlinear_reference
-
-        nl_ref = load_nonlinear_reference(nonlinear_reference)
+    properties = dict(PROPERTIES)
+    scored = dict(ref)
+    if nl_ref:
+        properties.update(NONLINEAR_PROPERTIES)
+        for k, r in nl_ref["entries"].items():
+            if "direction" in r:  # a point of the DFT record's uniaxial curve
+                properties[k] = ("GPa", f"[{r['direction']}] uniaxial strain {r['strain']:+.3f}: sigma_nn - M eps "
+                                        "(the nonlinear part)")
+                scored[k] = {**r, "approximate": False, "source": nl_ref["dft"]["source"],
+                             "method": "DFT (static lattice)"}
+            else:
+                scored[k] = {**r, "approximate": False, "source": nl_ref["experiment"].get("source"),
+                             "method": "experiment (room temperature)"}
+        if nl_ref.get("curves_missing"):
+            record["warnings"].append(f"the DFT record has no uniaxial curve along {', '.join(nl_ref['curves_missing'])}"
+                                      ": not in the score")
         if not dft_sign_rule:
             nl_ref.pop("dft", None)
-    scored = {**ref, **({k: {**r, "approximate": False, "source": nl_ref["experiment"].get("source"),
-                             "method": "experiment (room temperature)"} for k, r in nl_ref["entries"].items()}
-                        if nl_ref else {})}
-    for key, (unit, what) in {**PROPERTIES, **(NONLINEAR_PROPERTIES if nl_ref else {})}.items():
+    for key, (unit, what) in properties.items():
         r = scored.get(key)
         value = calc.get(key)
         row = {"key": key, "description": what, "unit": unit, "calc": value}

@@ -515,8 +515,8 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
         "done": [], "left": ["reference", *(("toec_h2", "stress_energy_check", "toec_k_check", "toec", "stress_validation",
                                               *(("toec_k_check_fine",) if fine_n_k else ())) if "toec" in parts
                                             else ()), *(("eos",) if "eos" in parts else ()),
-                              *(p for d in ("100", "111", "110") if d in parts
-                                for p in (f"uniaxial_{d}", *((f"uniaxial_{d}_k_check_fine",) if fine_n_k else ())))],
+                              *(f"uniaxial_{d}" for d in ("100", "111", "110") if d in parts),
+                              *(f"uniaxial_{d}_k_check_fine" for d in ("100", "111", "110") if d in parts and fine_n_k)],
     }
     if experiment is not None:
         rec["experiment"] = {"source": experiment["source"], "temperature_K": experiment.get("temperature_K"),
@@ -635,31 +635,33 @@ def _curve_parts(rec, main, check, fine, a_star, n_k, parts, strains, check_stra
                  save) -> None:
     """The uniaxial curves of `parts` on both meshes and their k changes; with the finer mesh (`fine`, as for
     the constants) also its stresses at the check strains, whose change from the main mesh then decides the
-    curve's k-check (the error of the record's own mesh)."""
-    for d in ("100", "111", "110"):
-        if d not in parts:
-            continue
+    curve's k-check (the error of the record's own mesh). Every curve's two meshes come before any curve's
+    finer mesh (the costliest SCFs: a record can stop there with its curves in place, `left` naming the rest)."""
+    todo = [d for d in ("100", "111", "110") if d in parts]
+    for d in todo:
         if d != "100" and "toec" not in parts:
             raise InputError(f"nonlinear_references.parts: {d} needs toec (its relaxation starts from Γ)")
-        role = {main.n_k: "main", check.n_k: "check", **({fine.n_k: "fine"} if fine is not None else {})}
-        gam = {k: (rec["toec"][r]["gamma_A"] if d != "100" else 0.0) for k, r in role.items()}
-        c_main = uniaxial_curve(main, a_star, d, strains[d], gamma_A=gam[n_k], shift_A=shift_A)
-        c_chk = uniaxial_curve(check, a_star, d, check_strains[d], gamma_A=gam[n_k - 2], shift_A=shift_A)
-        at = dict(zip(c_main["strain"], c_main["sigma_nn_GPa"]))
+    role = {main.n_k: "main", check.n_k: "check", **({fine.n_k: "fine"} if fine is not None else {})}
 
-        def change(other, sign):
-            return {f"{e:+.4f}": sign * float(at[e] - s) for e, s in zip(other["strain"], other["sigma_nn_GPa"])
-                    if e in at}
+    def gam(d, k):
+        return rec["toec"][role[k]]["gamma_A"] if d != "100" else 0.0
 
-        dk = change(c_chk, 1.0)
+    def change(at, other, sign):
+        return {f"{e:+.4f}": sign * float(at[e] - s) for e, s in zip(other["strain"], other["sigma_nn_GPa"]) if e in at}
+
+    for d in todo:
+        c_main = uniaxial_curve(main, a_star, d, strains[d], gamma_A=gam(d, n_k), shift_A=shift_A)
+        c_chk = uniaxial_curve(check, a_star, d, check_strains[d], gamma_A=gam(d, n_k - 2), shift_A=shift_A)
+        dk = change(dict(zip(c_main["strain"], c_main["sigma_nn_GPa"])), c_chk, 1.0)
         rec[f"uniaxial_{d}"] = {"main": c_main, "check": c_chk, "k_change_GPa": dk}
         rec[f"k_ok_uniaxial_{d}"] = bool(all(abs(v) <= k_tol_curve_GPa for v in dk.values()))
         save(f"uniaxial_{d}")
-        if fine is not None:
-            c_fine = uniaxial_curve(fine, a_star, d, check_strains[d], gamma_A=gam[fine.n_k], shift_A=shift_A)
-            dkf = change(c_fine, -1.0)  # the fine mesh minus the main
-            rec[f"uniaxial_{d}"].update(fine=c_fine, k_change_fine_GPa=dkf,
-                                        k_check_is=(f"the {fine.n_k}³ mesh against the {n_k}³ at the check strains "
-                                                    f"(k_change_GPa: {n_k}³ against {n_k - 2}³, the coarser mesh's error)"))
-            rec[f"k_ok_uniaxial_{d}"] = bool(all(abs(v) <= k_tol_curve_GPa for v in dkf.values()))
-            save(f"uniaxial_{d}_k_check_fine")
+    for d in todo if fine is not None else ():
+        c_main = rec[f"uniaxial_{d}"]["main"]
+        c_fine = uniaxial_curve(fine, a_star, d, check_strains[d], gamma_A=gam(d, fine.n_k), shift_A=shift_A)
+        dkf = change(dict(zip(c_main["strain"], c_main["sigma_nn_GPa"])), c_fine, -1.0)  # the fine mesh minus the main
+        rec[f"uniaxial_{d}"].update(fine=c_fine, k_change_fine_GPa=dkf,
+                                    k_check_is=(f"the {fine.n_k}³ mesh against the {n_k}³ at the check strains "
+                                                f"(k_change_GPa: {n_k}³ against {n_k - 2}³, the coarser mesh's error)"))
+        rec[f"k_ok_uniaxial_{d}"] = bool(all(abs(v) <= k_tol_curve_GPa for v in dkf.values()))
+        save(f"uniaxial_{d}_k_check_fine")

@@ -106,26 +106,38 @@ SELECTED_BEFORE = dataclasses.replace(PAPER_TABLE2, A=19992.38267569468, B=32.12
 
 
 def test_nonlinear_entries_join_the_heldout_error_with_their_gradient():
-    """With the nonlinear reference, the six relaxed third-order constants and B′ enter H with absolute
-    scales; their part of dH/dp (central differences of the fast path) matches differences of H."""
-    from msdem.nonlinear import elastic_constants_fast, load_nonlinear_reference
+    """With the nonlinear reference, the six relaxed third-order constants, B′ and the DFT record's curve points
+    enter H with absolute scales; their part of dH/dp (central differences of the fast path) matches
+    differences of H. The curve points are σ_nn − M ε of the exact JAX path (a second code)."""
+    from msdem.nonlinear import (DIRECTIONS, elastic_constants, elastic_constants_fast, load_nonlinear_reference,
+                                 uniaxial_modulus, uniaxial_strain_stress)
 
     nl_ref = load_nonlinear_reference(NONLINEAR_REFERENCE)["entries"]
+    assert any("direction" in r for r in nl_ref.values())
     a0 = equilibrium_lattice_constant(PAPER_TABLE2)
     plain, with_nl = HeldOut(REF, a0), HeldOut(REF, a0, nonlinear=nl_ref)
     h0, g0, calc0, state = plain.evaluate(PAPER_TABLE2)
     h, g, calc, state_nl = with_nl.evaluate(PAPER_TABLE2)
     c3 = elastic_constants_fast(PAPER_TABLE2, a0)
-    for k in nl_ref:
-        assert calc[k] == pytest.approx(c3[k], abs=1e-9)
-    # H is the weighted mean over all 14 entries: the polytype part keeps its share
-    n_poly, n_all = len(plain.entries), len(with_nl.entries)
+    exact = elastic_constants(PAPER_TABLE2, relaxed=True)
+    for k, r in nl_ref.items():
+        if "direction" in r:
+            n = DIRECTIONS[r["direction"]]
+            sig = uniaxial_strain_stress(PAPER_TABLE2, n, [r["strain"]])[0]
+            m = uniaxial_modulus(exact["C11"], exact["C12"], exact["C44"], n)
+            assert calc[k] == pytest.approx(sig - m * r["strain"], abs=2e-5), k  # fast moduli: 2e-4 GPa × |ε| ≤ 0.08
+        else:
+            assert calc[k] == pytest.approx(c3[k], abs=1e-9)
+    # H is the weighted mean over all entries (Σ w²: the polytypes' 7, the constants' 7, one per curve): the
+    # polytype part keeps its share
+    n_poly, n_all = len(plain.entries), sum(r["weight"] ** 2 for r in with_nl.entries.values())
+    assert n_all == pytest.approx(n_poly + 7 + len({r["direction"] for r in nl_ref.values() if "direction" in r}))
     part = sum((r["weight"] * (calc[k] - r["value"]) / r["scale"]) ** 2 for k, r in nl_ref.items()) / n_all
     assert h == pytest.approx(h0 * n_poly / n_all + part, rel=1e-12)
     assert with_nl.polytype_score(calc) == pytest.approx(np.sqrt(h0), rel=1e-12)
     for name, idx in (("lam2", 8), ("n", 6), ("costheta0", 5)):
         x = getattr(PAPER_TABLE2, name)
-        d = 1e-3 * max(abs(x), 0.1)  # the constants' round-off (~4e-7 GPa) over smaller steps swamps 1e-4
+        d = 3e-4 * max(abs(x), 0.1)  # the curves' O(d²) at 1e-3 is 2.4e-4 of lam2's; the round-off (~4e-7 GPa) allows 3e-4
         hp = with_nl.evaluate(dataclasses.replace(PAPER_TABLE2, **{name: x + d}), state_nl)[0]
         hm = with_nl.evaluate(dataclasses.replace(PAPER_TABLE2, **{name: x - d}), state_nl)[0]
         assert g[idx] == pytest.approx((hp - hm) / (2 * d), rel=1e-4), name

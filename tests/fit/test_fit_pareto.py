@@ -77,9 +77,10 @@ def test_front_with_the_nonlinear_score_is_recomputed_independently(short_front)
     start = pa.pareto_front(short_front["loss"], ho, short_front["u0"], np.array([]), max_iter=1)[0]
     ind = pa.independent_record(start["params"], short_front["targets"], short_front["ref"], nonlinear=nonlinear)
     d = pa.independent_differences(start, ind)
-    assert set(d) == set(pa.INDEPENDENT_TOL)  # every held-out and nonlinear entry compared
-    for k, tol in pa.INDEPENDENT_TOL.items():
-        assert d[k] <= tol, (k, d[k])
+    curves = {k for k, r in nonlinear.items() if "direction" in r}
+    assert curves and set(d) == set(pa.INDEPENDENT_TOL) | curves  # every held-out and nonlinear entry compared
+    for k, v in d.items():
+        assert v <= pa.independent_tolerance(k), (k, v)
     assert ind["heldout_score"] == pytest.approx(start["heldout_score"], abs=1e-6)
     assert abs(start["polytype_score"] - start["heldout_score"]) > 0.1  # the nonlinear entries count
 

@@ -171,3 +171,66 @@ def test_third_order_uniaxial_stress_model_is_the_small_strain_limit_of_lammps()
         assert abs(s - lmp[e]) < 1e-3, (e, s, lmp[e])
         assert abs(t - lat[e]) < 1e-5, (e, t, lat[e])
         assert abs(s2 - lmp[e]) > 0.01, (e, s2, lmp[e])
+
+
+@pytest.mark.parametrize("name", sorted(PUBLISHED))
+def test_fast_uniaxial_curve_matches_the_exact_path(name):
+    """The held-out score's curve (numba Newton, FD Hessian) equals the exact JAX curve (AD Hessian) to
+    1e-6 GPa along the three directions and a low-symmetry one, ±10 %, and its slope at 0 is the
+    uniaxial modulus of the relaxed C11, C12, C44."""
+    params = PUBLISHED[name]
+    c = nl.elastic_constants(params, relaxed=True)
+    strains = [-0.1, -0.05, 0.05, 0.1]
+    for d in (*nl.DIRECTIONS.values(), (1.0, 2.0, 3.0)):
+        fast = nl.uniaxial_strain_stress_fast(params, c["a0"], d, strains)
+        exact = nl.uniaxial_strain_stress(params, d, strains)
+        assert np.max(np.abs(fast - exact)) < 1e-6, (d, fast - exact)
+        h = 1e-5
+        slope = np.diff(nl.uniaxial_strain_stress_fast(params, c["a0"], d, [-h, h]))[0] / (2 * h)
+        assert slope == pytest.approx(nl.uniaxial_modulus(c["C11"], c["C12"], c["C44"], d), rel=1e-6)
+
+
+def test_curve_entries_of_the_reference(tmp_path):
+    """The score's curve entries: the DFT record's σ_nn − M ε at |ε| <= max_strain, a curve weighing as one
+    entry; a direction the record lacks is named, not scored. The scale tells the record's own nonlinearity
+    from none: the record's third-order model lies within a scale of each [100] point up to 5 %, while the
+    linear law (a nonlinear part of 0) misses the 7.5 % point by more than a scale."""
+    import json
+    from pathlib import Path
+
+    import yaml
+
+    path = "config/reference/silicon_nonlinear_experiment.yaml"
+    ref = nl.load_nonlinear_reference(path)
+    rec = json.loads(open("config/reference/silicon_nonlinear_pyscf.json").read())
+    pts = {k: r for k, r in ref["entries"].items() if r.get("direction") == "100"}
+    main = dict(zip(rec["uniaxial_100"]["main"]["strain"], rec["uniaxial_100"]["main"]["sigma_nn_GPa"]))
+    c11 = rec["toec"]["second_order_GPa"]["C11"]
+    assert sorted(r["strain"] for r in pts.values()) == sorted(e for e in main if abs(e) <= 0.08)
+    assert sum(r["weight"] ** 2 for r in pts.values()) == pytest.approx(1.0)
+    for k, r in pts.items():
+        assert k == nl.curve_key("100", r["strain"])
+        assert r["value"] == pytest.approx(main[r["strain"]] - c11 * r["strain"], abs=1e-12)
+    assert ("111" in ref["curves_missing"]) == ("uniaxial_111" not in rec)
+    dft = ref["dft"]
+    s2 = dft["second_order_GPa"]
+    cc2 = np.zeros((6, 6))
+    cc2[:3, :3] = s2["C12"]
+    cc2[[0, 1, 2], [0, 1, 2]] = s2["C11"]
+    cc2[[3, 4, 5], [3, 4, 5]] = s2["C44"]
+    c3 = nl.cubic_third_order_voigt(*(dft["constants_GPa"][k] for k in nl.TOEC_KEYS))
+    for r in pts.values():
+        model = nl.third_order_uniaxial_stress(cc2, c3, (1, 0, 0), [r["strain"]])[0] - s2["C11"] * r["strain"]
+        if abs(r["strain"]) <= 0.05:
+            assert abs(model - r["value"]) < r["scale"], (r["strain"], model, r["value"])
+    worst = max(pts.values(), key=lambda r: abs(r["value"]))
+    assert abs(0.0 - worst["value"]) > worst["scale"]
+    data = yaml.safe_load(open(path))
+    data["score"]["curves"]["directions"] = ["001"]
+    data["dft_record"] = str(Path(path).resolve().parent / data["dft_record"])
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    from msdem.errors import InputError
+
+    with pytest.raises(InputError, match=r"score.curves.directions: \['001'\]"):
+        nl.load_nonlinear_reference(bad)

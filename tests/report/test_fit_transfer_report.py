@@ -48,15 +48,17 @@ def test_nonlinear_table_against_experiment(tmp_path):
             "beta_100": 1.98}
     wrong = {"C111": -280, "C112": -849, "C123": 366, "C144": 298, "C155": -579, "C456": -263, "B_prime": 5.21,
              "beta_100": -1.32}
-    comp = {"cand00": {"target_rms_rel": 0.0, "heldout_score": 1.2, "polytype_score": 1.0, "calc": calc,
-                       "nonlinear": good},
+    comp = {"cand00": {"target_rms_rel": 0.0, "heldout_score": 1.2, "polytype_score": 1.0, "curve_score": 0.5,
+                       "calc": calc, "nonlinear": good},
             "before": {"target_rms_rel": 0.0, "heldout_score": 0.9, "polytype_score": 0.312, "calc": calc,
                        "nonlinear": wrong}}
     fit = {"heldout_comparison": comp,
            "manifold": {"settings": {"nonlinear_reference": "config/reference/silicon_nonlinear_experiment.yaml"}}}
     text = fit_transfer_section(fit, tmp_path)
     assert "| experiment | -825 | -451 | -64 | 12 | -310 | -64 | 4.20 | 1.98 |" in text
-    assert "| cand00 | -825 | -451 | -64 | 12 | -310 | -64 | 4.20 | 1.98 | 0 | 1.000 | 1.200 | agrees in sign |" in text
+    assert ("| cand00 | -825 | -451 | -64 | 12 | -310 | -64 | 4.20 | 1.98 | 0 | 0.500 | 1.000 | 1.200 | agrees in sign |"
+            in text)
+    assert "[100] at ε = -7.5, -5.0, -2.5, +2.5, +5.0, +7.5 %, scale 0.60 GPa" in text  # the record's curve points
     row = next(line for line in text.splitlines() if line.startswith("| before | -280 |"))
     # the reference names the PySCF record (dft_record): C123 = +366 is against both (DFT −56, experiment −64)
     assert row.endswith("| 0.312 | 0.900 | beta_100 = -1.32 <= 0; C123 = 366 GPa contradicts both DFT and "
