@@ -304,6 +304,12 @@ def uniaxial_strain_stress_fast(params: TersoffParams, a0_A: float, direction, s
     return out * EV_PER_A3_TO_GPA
 
 
+@functools.lru_cache(maxsize=8)
+def _relaxation_path_of(params: TersoffParams, a0_A: float) -> np.ndarray:
+    """Γ (3, 6) of `relaxation_path` for one set and lattice constant (cached: a law asks for it every round)."""
+    return np.ascontiguousarray(relaxation_path(_PrimitiveCellEngine(params, a0_A), a0_A))
+
+
 def relaxed_tangent_mandel(params: TersoffParams, a0_A: float, strains_mandel, *, strain_step: float = 1e-5,
                            shift_step_A: float = 1e-5, fmax_eV_A: float = 1e-10) -> tuple[np.ndarray, np.ndarray]:
     """(K (k, 6, 6) in Pa, S (k, 6) in Pa), Mandel: the relaxed tangent dS/dE and the relaxed second
@@ -313,15 +319,15 @@ def relaxed_tangent_mandel(params: TersoffParams, a0_A: float, strains_mandel, *
     and ∂W/∂u). On the homogeneous (Cauchy–Born) branch this is the tangent of any n-cell sample relaxed at
     that strain: the exact tangents of the shared coupling's stored states (msdem.dem.coupling). The
     neighbour list is built at the reference with a skin that covers the largest stretch."""
+    from msdem.elasticity import from_mandel as from_mandel_strain
     from msdem.nonlinear_kernels import relaxed_tangents
     from msdem.tersoff.kernel import NeighborList
 
     x = np.atleast_2d(np.asarray(strains_mandel, float))
     r2 = np.sqrt(2.0)
     voigt = np.ascontiguousarray(np.column_stack([x[:, :3], r2 * x[:, 3:]]))  # engineering shears 2E_ij
-    lam = [np.linalg.eigvalsh(np.eye(3) + 2.0 * strain_tensor(v)) for v in voigt]
-    stretch_max = float(np.sqrt(max((float(np.max(v)) for v in lam), default=1.0)))
-    stretch_min = float(np.sqrt(min((float(np.min(v)) for v in lam), default=1.0)))
+    lam = np.linalg.eigvalsh(np.eye(3) + 2.0 * from_mandel_strain(x)) if len(x) else np.ones((1, 3))
+    stretch_min = float(np.sqrt(np.min(lam)))
     if stretch_min <= 0.5:
         raise ValueError(f"strain too large for the primitive-cell tangent (smallest stretch {stretch_min:.3g})")
     sites, cell = a0_A * PRIM_SITES, a0_A * PRIM_CELL
@@ -329,9 +335,10 @@ def relaxed_tangent_mandel(params: TersoffParams, a0_A: float, strains_mandel, *
     nl.update(sites, cell, (True, True, True))
     k = len(voigt)
     kv, sv, force = np.empty((k, 6, 6)), np.empty((k, 6)), np.empty(k)
+    gamma = _relaxation_path_of(params, float(a0_A))  # Newton's start u = Γ v: a step or two from the minimum
     relaxed_tangents(params.as_array(), float(a0_A), np.ascontiguousarray(sites, float), np.ascontiguousarray(cell, float),
-                     nl.count, nl.nbr_j, nl.nbr_shift, voigt, float(strain_step), float(shift_step_A), float(fmax_eV_A),
-                     50, kv, sv, force)
+                     nl.count, nl.nbr_j, nl.nbr_shift, voigt, gamma, float(strain_step), float(shift_step_A),
+                     float(fmax_eV_A), 50, kv, sv, force)
     if np.any(force >= fmax_eV_A):
         raise RuntimeError(f"primitive-cell tangent: the sublattice did not relax below {fmax_eV_A} eV/Å "
                            f"(force {np.max(force):.3g} eV/Å)")

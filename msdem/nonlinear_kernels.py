@@ -169,9 +169,10 @@ def _relax_shift(p, a0, sites, cell, count, nbr_j, nbr_shift, v, u, shift_h, fma
 
 
 @nb.njit(cache=True)
-def relaxed_tangents(p, a0, sites, cell, count, nbr_j, nbr_shift, strains, h, shift_h, fmax, max_iter,
+def relaxed_tangents(p, a0, sites, cell, count, nbr_j, nbr_shift, strains, gamma, h, shift_h, fmax, max_iter,
                      out_k, out_s, out_force):
-    # for each Voigt strain v of `strains` (k, 6): the sublattice shift relaxed (from u = 0), the relaxed
+    # for each Voigt strain v of `strains` (k, 6): the sublattice shift relaxed (from u = Γ v, Γ (3, 6) the
+    # first-order relaxation path at zero strain), the relaxed
     # second Piola–Kirchhoff stress S (eV/Å³, Voigt) and the relaxed tangent dS/dv = W_vv − W_vu W_uu⁻¹ W_uv
     # (central differences of the exact ∂W/∂v and ∂W/∂u, steps h in strain and shift_h Å in u); the force
     # left after relaxing (eV/Å). See msdem.nonlinear.relaxed_tangent_mandel.
@@ -179,7 +180,7 @@ def relaxed_tangents(p, a0, sites, cell, count, nbr_j, nbr_shift, strains, h, sh
     w_vv, w_uv, w_uu = np.empty((6, 6)), np.empty((3, 6)), np.empty((3, 3))
     for m in range(strains.shape[0]):
         v = strains[m].copy()
-        u = np.zeros(3)
+        u = gamma @ v
         out_force[m] = _relax_shift(p, a0, sites, cell, count, nbr_j, nbr_shift, v, u, shift_h, fmax, max_iter)
         strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, u, s, du)
         out_s[m] = s

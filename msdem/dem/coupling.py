@@ -18,9 +18,9 @@
   more than `tol`. Pure rotations never trigger a relaxation.
 - `shared` (issue 34): one response database of exact relaxed states for all elements of the crystal and
   potential (msdem/dem/response_db.py), keyed by the canonical lattice-frame Green–Lagrange strain; an
-  element takes the first-order prediction s_i + K_i·Δx of a stored state i (the one it was last
-  predicted from while that state's estimate holds, else the nearest: `_stress_shared`) when the
-  estimated error a_i·|Δx|² (a_i measured) is at most `tol` × the larger of its predicted stress and
+  element takes the first-order prediction s_i + K_i·Δx of a stored state i (K_i the exact relaxed tangent
+  at x_i; the state it was last predicted from while that state's estimate holds, else the nearest:
+  `_stress_shared`) when the estimated error a_i·|Δx|² (a_i the largest curvature measured) is at most `tol` × the larger of its predicted stress and
   predicted stress step, otherwise its sample is relaxed exactly (warm-started from its own last
   relaxation) and the result stored. Within one macro step the rejected elements are relaxed in
   rounds: the first of them, then any other farther from every state relaxed in this round than
@@ -80,6 +80,11 @@ class SampleLaw:
     MODES = ("full", "adaptive", "tangent", "shared")
     SHARED_ROUNDS = 4
     """shared: relaxation rounds per macro step; the last round relaxes every element still rejected."""
+    SHARED_CURVATURE_DECAY = 1.0
+    """shared: a state's curvature after a new measurement is max(measured, this × its previous value). 1: a
+    running maximum over the directions measured so far, so the estimate a·|Δx|² bounds the error in each of
+    them (0.5, the earlier rule, let a smaller later measurement halve it: on a path that turns, 2–4 × tol
+    errors with exact tangents, tests/dem/test_shared_coupling.py)."""
     KAPPA0 = 3.0
     """The curvature a_e of an element not yet measured, in units of its largest tangent eigenvalue.
     The relative error of the D = I tangent grows as κ·ε with κ ≈ 2.4 along Si [111] (LAMMPS, 5 %
@@ -132,6 +137,9 @@ class SampleLaw:
         self.energy_w = np.zeros(n)  # shared: each element's energy density, J/m³
         self.d_seen = np.tile(np.eye(3), (n, 1, 1))  # shared: each element's D at its last evaluation
         self.frame = np.tile(np.eye(3), (n, 1, 1))  # shared: the m3̄m frame P its last prediction was made in
+        # shared: each stored state's tangent exact (the 2-atom cell relaxed at its strain: the 0 K samples'
+        # tangent on the homogeneous branch) instead of the parent's secant-updated one (thermal samples)
+        self.exact_tangents = mode == "shared" and not hasattr(batch, "temperature")
         self._init_reference()
         if mode == "shared":
             self._init_database()
@@ -415,17 +423,24 @@ class SampleLaw:
         moved = keep & (h2 > 0)
         measured = np.zeros(len(idx))
         measured[moved] = np.linalg.norm(miss[moved], axis=1) / h2[moved]
-        tangent = self.db.tangent[parent].copy()
-        upd = np.zeros_like(miss)
-        upd[moved] = miss[moved] / h2[moved, None]
-        tangent += np.einsum("ea,eb->eab", upd, dx)
+        if self.exact_tangents:  # the 2-atom cell's relaxed tangent at the new state's (canonical) strain
+            from msdem.nonlinear import relaxed_tangent_mandel
+
+            tangent = np.zeros((len(idx), 6, 6))
+            tangent[keep] = relaxed_tangent_mandel(self.batch.params, self.batch.a_A, x[loc][keep])[0]
+        else:  # the parent's, corrected along the step (Broyden): exact along Δx only
+            tangent = self.db.tangent[parent].copy()
+            upd = np.zeros_like(miss)
+            upd[moved] = miss[moved] / h2[moved, None]
+            tangent += np.einsum("ea,eb->eab", upd, dx)
         zone = out.cutoff_zone_bonds[idx] > self.batch.cutoff_zone_max_bonds
         return {"parent": parent[moved], "measured": measured[moved], "strain": x[loc][keep], "stress": s_new[keep],
                 "energy": w[keep], "tangent": tangent[keep], "zone": zone[keep], "child_parent": parent[keep]}
 
     def _apply_records(self, records: dict) -> None:
         """Every rank's records, in rank order: the parents' measured curvatures (a ← max(largest
-        measurement, a/2), once per rank's round), then the new states with their parents' curvature."""
+        measurement, SHARED_CURVATURE_DECAY × a), once per rank's round), then the new states with their
+        parents' curvature."""
         db = self.db
         for rec in self.comm.allgather(records):
             if rec["parent"].size:
@@ -433,7 +448,7 @@ class SampleLaw:
                 np.maximum.at(m, rec["parent"], rec["measured"])
                 hit = np.zeros(db.n, dtype=bool)
                 hit[rec["parent"]] = True
-                db.curvature[: db.n][hit] = np.maximum(m[hit], 0.5 * db.curvature[: db.n][hit])
+                db.curvature[: db.n][hit] = np.maximum(m[hit], self.SHARED_CURVATURE_DECAY * db.curvature[: db.n][hit])
             if rec["strain"].size:
                 db.add(rec["strain"], rec["stress"], rec["energy"], rec["tangent"],
                        db.curvature[rec["child_parent"]], rec["zone"])

@@ -24,13 +24,17 @@ Each state i holds its strain x_i (Mandel 6-vector of the canonical E'), its exa
 tangent K_i (6×6, dS'/dE') and a curvature a_i (Pa): the prediction at x from a state i (an element's
 last source while its estimate holds, else the nearest: `SampleLaw._stress_shared`),
 s ≈ s_i + K_i·(x − x_i), is trusted while its estimated error a_i·|x − x_i|² is at most `tol` times
-the element's stress. State 0 is the relaxed lattice at E' = 0 with the exact tangent (the relaxed
-cubic C); every other state's tangent is its parent's (the state its element was predicted from)
-corrected by the secant (Broyden) update that reproduces the parent-to-child step exactly. The
+the element's stress. Every tangent is exact: the relaxed tangent of the 2-atom primitive cell at the
+state's strain (msdem.nonlinear.relaxed_tangent_mandel, sublattice shift relaxed by Newton steps; 0.5 ms
+a state), which on the homogeneous branch is the tangent of the n-cell sample relaxed there (held to the
+8-atom samples' own differences to 1e-9 by tests/dem/test_shared_coupling.py). State 0's is the relaxed
+cubic C. (The earlier rule, the parent's tangent corrected by the secant (Broyden) update of the
+parent-to-child step, was exact along that step only: where an element's path turned, its prediction
+errors reached 8–21 × tol; thermal samples, whose tangent is not the 0 K cell's, still use it.) The
 curvature is measured at every relaxation that the estimate asked for: a = |s_exact − s_pred|/|Δx|²
-of the parent's rejected prediction, which sets the parent's a (at least half its previous value:
-one lucky prediction cannot switch the estimate off) and the child inherits it; before the first
-measurement a_0 is KAPPA0 × the largest eigenvalue of C (`msdem.dem.coupling.SampleLaw.KAPPA0`).
+of the parent's rejected prediction, which raises the parent's a (a running maximum,
+`SampleLaw.SHARED_CURVATURE_DECAY`) and the child inherits it; before the first measurement a_0 is
+KAPPA0 × the largest eigenvalue of C (`msdem.dem.coupling.SampleLaw.KAPPA0`).
 """
 
 from __future__ import annotations

@@ -5,8 +5,9 @@ against the physics its key relies on.
   strain (a sample relaxed along a 40-step path and one relaxed cold at the end point agree to the
   relaxation tolerance: path independent on the homogeneous branch), and m3̄m maps it,
   S'(P E Pᵀ) = P S'(E) Pᵀ for the canonical frame's signed permutations P;
-- `shared` within 2·tol of `full` on a finite-strain path (4 % with 40°) with far fewer relaxations,
-  and elements of other orientations reuse one another's states (one relaxation serves all);
+- `shared` within tol of `full` on a finite-strain path (4 % with 40°) and on one that turns (stretch,
+  then lateral contraction) with far fewer relaxations, its stored tangents exact (the samples' own), and
+  elements of other orientations reuse one another's states (one relaxation serves all);
 - objectivity (a rigid rotation relaxes nothing and gives R σ Rᵀ exactly);
 - resume: a law restored from a pickled state_dict continues bit for bit;
 - a scene in shared mode, killed and resumed from its last checkpoint, writes the uninterrupted
@@ -99,14 +100,14 @@ def _run(mode, path, n=4, **kw):
 @pytest.mark.parametrize("tol", [1e-2, 1e-3])
 def test_shared_follows_full(tol):
     """4 elements, random grains, one homogeneous path to 4 % stretch with a 40° rotation (80 steps):
-    `shared` within 2·tol of `full` at every step (measured 1.4 and 1.8 × tol: the estimate extrapolates
-    the curvature measured one state back), with at most a third of full's relaxations (measured 22 and
-    88 of 320)."""
+    `shared` within tol of `full` at every step, as its estimate promises (measured 0.53 and 0.51 × tol;
+    1.4 and 1.8 × tol with the earlier secant tangents), with at most a third of full's relaxations
+    (measured 27 and 94 of 320)."""
     path = list(_path(80, 0.04, 0.7))
     full, s_full = _run("full", path)
     law, s_sh = _run("shared", path, tol=tol)
     err = np.max(np.linalg.norm(s_sh - s_full, axis=(2, 3)) / np.linalg.norm(s_full, axis=(2, 3)))
-    assert err < 2 * tol, f"shared off full by {err:.3g} (relative), tol {tol:g}"
+    assert err <= tol, f"shared off full by {err:.3g} (relative), tol {tol:g}"
     assert law.relaxations < full.relaxations / 3, (law.relaxations, full.relaxations)
     w = law.work_counters()
     assert w["database_states"] == 1 + law.relaxations  # every converged exact relaxation is stored
@@ -353,3 +354,68 @@ def test_two_ranks_share_one_table(tmp_path):
     for run in (serial, dist):
         assert run["database_states"] == 1 + run["relaxations"] - run["unconverged_relaxations"]
     assert dist["measured_m_s"] == pytest.approx(serial["measured_m_s"], rel=2 * tol)
+
+
+def test_stored_tangents_are_the_samples_exact_tangents():
+    """The database's tangent of a state (msdem.nonlinear.relaxed_tangent_mandel: the 2-atom cell relaxed by
+    Newton steps) against central differences of the 8-atom samples' own relaxed S' (FIRE to 1e-10 eV/Å) at
+    two random 4 % strains, and the relaxed cubic C at E' = 0: measured 4e-10 and 7e-10 relative (a secant
+    tangent, exact along one step only, is off by percents: test_shared_estimate_bounds_the_error_...)."""
+    from msdem.nonlinear import relaxed_tangent_mandel
+
+    rng = np.random.default_rng(0)
+    e = 0.04 * rng.normal(size=(2, 3, 3))
+    e = 0.5 * (e + np.transpose(e, (0, 2, 1)))
+    x = mandel(e)
+    k, s = relaxed_tangent_mandel(PAPER_TABLE2, A0_A, x)
+    batch = _batch(13, 1e-10)
+    batch.rotations[:] = np.eye(3)
+
+    def stretch(strain):
+        lam, v = np.linalg.eigh(np.eye(3) + 2 * strain)
+        return (v * np.sqrt(lam)[:, None, :]) @ np.transpose(v, (0, 2, 1))
+
+    h = 1e-5
+    for i in range(2):
+        pts = np.array([x[i]] + [x[i] + sgn * h * np.eye(6)[j] for j in range(6) for sgn in (1, -1)])
+        d = stretch(from_mandel(pts))
+        sig = batch.relax(d)["stress_GPa"] * 1e9
+        dinv = np.linalg.inv(d)
+        pk2 = mandel(np.linalg.det(d)[:, None, None] * dinv @ sig @ np.transpose(dinv, (0, 2, 1)))
+        assert np.max(np.abs(pk2[0] - s[i])) < 1e-9 * np.max(np.abs(s[i]))
+        kfd = np.stack([(pk2[1 + 2 * j] - pk2[2 + 2 * j]) / (2 * h) for j in range(6)], axis=1)
+        assert np.max(np.abs(kfd - k[i])) < 1e-8 * np.max(np.abs(k[i])), i
+    k0 = relaxed_tangent_mandel(PAPER_TABLE2, A0_A, np.zeros(6))[0][0] / 1e9
+    assert k0[0, 0] == pytest.approx(CUBIC_GPA[0], rel=1e-8) and k0[0, 1] == pytest.approx(CUBIC_GPA[1], rel=1e-8)
+    assert k0[3, 3] == pytest.approx(2 * CUBIC_GPA[2], rel=1e-8)  # Mandel: 2 C44
+
+
+def _turning_path():
+    """5 % stretch along x in 40 steps, then at that stretch a lateral contraction to 1.5 % in 40 more, as
+    `_path`'s (t, D, U) triples."""
+    a = np.outer([1.0, 0.0, 0.0], [1.0, 0.0, 0.0])
+    ts = np.linspace(0, 1, 41)[1:]
+    legs = [np.eye(3) + 0.05 * t * a for t in ts] + [np.eye(3) + 0.05 * a - 0.015 * t * (np.eye(3) - a) for t in ts]
+    return [(i, d, d) for i, d in enumerate(legs)]
+
+
+@pytest.mark.parametrize("tol", [3e-3, 1e-3])
+def test_shared_estimate_bounds_the_error_where_the_path_turns(tol):
+    """8 random grains along a path that turns (`_turning_path`): every element's stress within tol of full
+    (relative to its stress) at every step, as the estimate promises: measured 0.87 and 0.83 × tol, with 103
+    and 187 of full's 640 relaxations (12 grains and LAMMPS's Si.tersoff: 0.73 and 0.79 × tol). The earlier
+    rule, secant tangents and a curvature halved by a smaller measurement, missed by 5.8 and 12 × tol on the
+    turn, with 136 and 246 relaxations."""
+    path = _turning_path()
+    n = 8
+    full, s_full = _run("full", path, n=n)
+    law, s_sh = _run("shared", path, n=n, tol=tol)
+    err = np.linalg.norm(s_sh - s_full, axis=(2, 3)) / np.linalg.norm(s_full, axis=(2, 3))
+    assert np.max(err) <= tol, (np.max(err[:40]) / tol, np.max(err[40:]) / tol)
+    assert law.relaxations < full.relaxations / 3, (law.relaxations, full.relaxations)
+    old = _law("shared", n=n, tol=tol)
+    old.exact_tangents = False
+    old.SHARED_CURVATURE_DECAY = 0.5
+    s_old = np.array([old.stress(np.broadcast_to(d, (n, 3, 3)).copy()) for _, d, _ in path])
+    err_old = np.linalg.norm(s_old - s_full, axis=(2, 3)) / np.linalg.norm(s_full, axis=(2, 3))
+    assert np.max(err_old[40:]) > 3 * tol, np.max(err_old[40:]) / tol
