@@ -338,7 +338,7 @@ def relaxed_tangent_mandel(params: TersoffParams, a0_A: float, strains_mandel, *
     gamma = _relaxation_path_of(params, float(a0_A))  # Newton's start u = Γ v: a step or two from the minimum
     relaxed_tangents(params.as_array(), float(a0_A), np.ascontiguousarray(sites, float), np.ascontiguousarray(cell, float),
                      nl.count, nl.nbr_j, nl.nbr_shift, voigt, gamma, float(strain_step), float(shift_step_A),
-                     float(fmax_eV_A), 50, kv, sv, force)
+                     float(fmax_eV_A), 200, kv, sv, force)
     if np.any(force >= fmax_eV_A):
         raise RuntimeError(f"primitive-cell tangent: the sublattice did not relax below {fmax_eV_A} eV/Å "
                            f"(force {np.max(force):.3g} eV/Å)")

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from msdem.tersoff.kernel import energy_forces_virial
+from msdem.tersoff.kernel import efv_core, energy_forces_virial
 
 
 @nb.njit(cache=True)
@@ -142,62 +142,91 @@ def uniaxial_curve(p, a0, sites, cell, count, nbr_j, nbr_shift, n, strains, shif
 
 
 @nb.njit(cache=True)
-def _relax_shift(p, a0, sites, cell, count, nbr_j, nbr_shift, v, u, shift_h, fmax, max_iter):
-    # u (in place) relaxed at Voigt strain v by Newton steps on ∂W/∂u (its Hessian by central differences);
-    # returns the largest force left on the second site (eV/Å)
-    s, du, s2, du2 = np.empty(6), np.empty(3), np.empty(6), np.empty(3)
-    w_uu = np.empty((3, 3))
-    v0 = a0 ** 3 / 4.0
-    f = stretch(v)
-    finv_t = np.linalg.inv(f).T
-    force = 0.0
-    for it in range(max_iter + 1):
-        strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, u, s, du)
-        force = np.max(np.abs(finv_t @ du)) * v0  # ∂W/∂u = −Fᵀ f₂ / V0
-        if force < fmax or it == max_iter:
-            break
-        for k in range(3):
-            d = u.copy()
-            d[k] += shift_h
-            strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, d, s2, du2)
-            d[k] -= 2.0 * shift_h
-            strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, d, s, du)
-            w_uu[:, k] = (du2 - du) / (2.0 * shift_h)
-        strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, u, s, du)
-        u -= np.linalg.solve(0.5 * (w_uu + w_uu.T), du)
-    return force
+def _cell_state(p, sites, u, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, scratch, iscratch,
+                out_s, out_du):
+    # (∂W/∂v (6,), ∂W/∂u (3,)) at stretch f (its inverse finv, the strained cell cf) with the second site
+    # shifted by u: strain_state with the stretch and every buffer the caller's (2-atom cell, no allocation)
+    for a in range(2):
+        for i in range(3):
+            x = sites[a, 0] * f[i, 0] + sites[a, 1] * f[i, 1] + sites[a, 2] * f[i, 2]
+            if a == 1:
+                x += u[0] * f[i, 0] + u[1] * f[i, 1] + u[2] * f[i, 2]
+            pos[a, i] = x
+    efv_core(pos, cf, count, nbr_j, nbr_shift, p, forces, virial, scratch[0:3].T, scratch[3], scratch[4], scratch[5],
+             iscratch, scratch[6:11])
+    s = finv @ virial @ finv.T
+    out_s[0], out_s[1], out_s[2] = s[0, 0] / v0, s[1, 1] / v0, s[2, 2] / v0
+    out_s[3], out_s[4], out_s[5] = s[1, 2] / v0, s[0, 2] / v0, s[0, 1] / v0
+    for i in range(3):
+        out_du[i] = -(f[0, i] * forces[1, 0] + f[1, i] * forces[1, 1] + f[2, i] * forces[1, 2]) / v0
 
 
 @nb.njit(cache=True)
 def relaxed_tangents(p, a0, sites, cell, count, nbr_j, nbr_shift, strains, gamma, h, shift_h, fmax, max_iter,
                      out_k, out_s, out_force):
-    # for each Voigt strain v of `strains` (k, 6): the sublattice shift relaxed (from u = Γ v, Γ (3, 6) the
-    # first-order relaxation path at zero strain), the relaxed
-    # second Piola–Kirchhoff stress S (eV/Å³, Voigt) and the relaxed tangent dS/dv = W_vv − W_vu W_uu⁻¹ W_uv
-    # (central differences of the exact ∂W/∂v and ∂W/∂u, steps h in strain and shift_h Å in u); the force
-    # left after relaxing (eV/Å). See msdem.nonlinear.relaxed_tangent_mandel.
+    # for each Voigt strain v of `strains` (k, 6): the sublattice shift relaxed (chord steps with the zero-strain
+    # W_uu, by central differences of step shift_h Å, from u = Γ v, Γ (3, 6) the first-order relaxation path at
+    # zero strain, until the second site's force is below fmax eV/Å), the relaxed second Piola–Kirchhoff stress S (eV/Å³,
+    # Voigt) and the relaxed tangent dS/dv = W_vv − W_vu W_uu⁻¹ W_uv (central differences of the exact ∂W/∂v
+    # and ∂W/∂u, step h in strain); the force left (eV/Å). See msdem.nonlinear.relaxed_tangent_mandel.
+    kk = nbr_j.shape[1]
+    scratch = np.empty((11, kk))
+    iscratch = np.empty(kk, dtype=np.int64)
+    pos, forces, virial = np.empty((2, 3)), np.empty((2, 3)), np.empty((3, 3))
     s, du, s2, du2 = np.empty(6), np.empty(3), np.empty(6), np.empty(3)
     w_vv, w_uv, w_uu = np.empty((6, 6)), np.empty((3, 6)), np.empty((3, 3))
+    v0 = a0 ** 3 / 4.0
+    # the chord matrix: W_uu at zero strain (the relaxation moves W_uu by O(strain): each chord step then cuts
+    # the force by about that factor, one evaluation a step instead of Newton's seven)
+    eye = np.eye(3)
+    zero3 = np.zeros(3)
+    for k in range(3):
+        d = zero3.copy()
+        d[k] = shift_h
+        _cell_state(p, sites, d, eye, eye, v0, count, nbr_j, nbr_shift, pos, cell, forces, virial, scratch, iscratch,
+                    s2, du2)
+        d[k] = -shift_h
+        _cell_state(p, sites, d, eye, eye, v0, count, nbr_j, nbr_shift, pos, cell, forces, virial, scratch, iscratch,
+                    s, du)
+        w_uu[:, k] = (du2 - du) / (2.0 * shift_h)
+    chord = np.linalg.inv(0.5 * (w_uu + w_uu.T))
     for m in range(strains.shape[0]):
         v = strains[m].copy()
         u = gamma @ v
-        out_force[m] = _relax_shift(p, a0, sites, cell, count, nbr_j, nbr_shift, v, u, shift_h, fmax, max_iter)
-        strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, u, s, du)
+        f = stretch(v)
+        finv = np.linalg.inv(f)
+        cf = cell @ f.T
+        force = 0.0
+        for it in range(max_iter + 1):
+            _cell_state(p, sites, u, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, scratch, iscratch,
+                        s, du)
+            force = max(abs(forces[1, 0]), abs(forces[1, 1]), abs(forces[1, 2]))
+            if force < fmax or it == max_iter:
+                break
+            u -= chord @ du
+        out_force[m] = force
+        _cell_state(p, sites, u, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, scratch, iscratch, s, du)
         out_s[m] = s
-        for j in range(6):
-            vj = v.copy()
-            vj[j] += h
-            strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, vj, u, s2, du2)
-            vj[j] -= 2.0 * h
-            strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, vj, u, s, du)
-            w_vv[:, j] = (s2 - s) / (2.0 * h)
-            w_uv[:, j] = (du2 - du) / (2.0 * h)
         for k in range(3):
             d = u.copy()
             d[k] += shift_h
-            strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, d, s2, du2)
+            _cell_state(p, sites, d, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, scratch, iscratch,
+                        s2, du2)
             d[k] -= 2.0 * shift_h
-            strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, d, s, du)
+            _cell_state(p, sites, d, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, scratch, iscratch,
+                        s, du)
             w_uu[:, k] = (du2 - du) / (2.0 * shift_h)
+        for j in range(6):
+            vj = v.copy()
+            vj[j] += h
+            fj = stretch(vj)
+            _cell_state(p, sites, u, fj, np.linalg.inv(fj), v0, count, nbr_j, nbr_shift, pos, cell @ fj.T, forces,
+                        virial, scratch, iscratch, s2, du2)
+            vj[j] -= 2.0 * h
+            fj = stretch(vj)
+            _cell_state(p, sites, u, fj, np.linalg.inv(fj), v0, count, nbr_j, nbr_shift, pos, cell @ fj.T, forces,
+                        virial, scratch, iscratch, s, du)
+            w_vv[:, j] = (s2 - s) / (2.0 * h)
+            w_uv[:, j] = (du2 - du) / (2.0 * h)
         w_uu = 0.5 * (w_uu + w_uu.T)
         out_k[m] = 0.5 * (w_vv + w_vv.T) - w_uv.T @ np.linalg.solve(w_uu, w_uv)
