@@ -311,14 +311,17 @@ def _relaxation_path_of(params: TersoffParams, a0_A: float) -> np.ndarray:
 
 
 def relaxed_tangent_mandel(params: TersoffParams, a0_A: float, strains_mandel, *, strain_step: float = 1e-5,
-                           shift_step_A: float = 1e-5, fmax_eV_A: float = 1e-10) -> tuple[np.ndarray, np.ndarray]:
+                           shift_step_A: float = 1e-5, fmax_eV_A: float = 1e-10, tangent: bool = True,
+                           shift: bool = False):
     """(K (k, 6, 6) in Pa, S (k, 6) in Pa), Mandel: the relaxed tangent dS/dE and the relaxed second
     Piola–Kirchhoff stress of the diamond crystal at each Green–Lagrange strain E (Mandel 6-vectors, the
     cube frame of the crystal of lattice constant a0_A), on the 2-atom primitive cell: the sublattice shift
     relaxed by Newton steps, then K = W_EE − W_Eu W_uu⁻¹ W_uE (central differences of the exact numba ∂W/∂E
     and ∂W/∂u). On the homogeneous (Cauchy–Born) branch this is the tangent of any n-cell sample relaxed at
     that strain: the exact tangents of the shared coupling's stored states (msdem.dem.coupling). The
-    neighbour list is built at the reference with a skin that covers the largest stretch."""
+    neighbour list is built at the reference with a skin that covers the largest stretch. With `shift` also the
+    relaxed sublattice shift u (k, 3), Å in the reference cube frame (the second site of PRIM_SITES at
+    a0·PRIM_SITES[1] + u before the deformation); `tangent=False` skips K (returned as None)."""
     from msdem.elasticity import from_mandel as from_mandel_strain
     from msdem.nonlinear_kernels import relaxed_tangents
     from msdem.tersoff.kernel import NeighborList
@@ -334,17 +337,18 @@ def relaxed_tangent_mandel(params: TersoffParams, a0_A: float, strains_mandel, *
     nl = NeighborList(params.cutoff, params.cutoff * (1.0 / stretch_min - 1.0) + 0.3)
     nl.update(sites, cell, (True, True, True))
     k = len(voigt)
-    kv, sv, force = np.empty((k, 6, 6)), np.empty((k, 6)), np.empty(k)
-    gamma = _relaxation_path_of(params, float(a0_A))  # Newton's start u = Γ v: a step or two from the minimum
+    kv, sv, uv, force = np.empty((k, 6, 6)), np.empty((k, 6)), np.empty((k, 3)), np.empty(k)
+    gamma = _relaxation_path_of(params, float(a0_A))  # the chord steps' start u = Γ v
     relaxed_tangents(params.as_array(), float(a0_A), np.ascontiguousarray(sites, float), np.ascontiguousarray(cell, float),
                      nl.count, nl.nbr_j, nl.nbr_shift, voigt, gamma, float(strain_step), float(shift_step_A),
-                     float(fmax_eV_A), 200, kv, sv, force)
+                     float(fmax_eV_A), 200, bool(tangent), kv, sv, uv, force)
     if np.any(force >= fmax_eV_A):
         raise RuntimeError(f"primitive-cell tangent: the sublattice did not relax below {fmax_eV_A} eV/Å "
                            f"(force {np.max(force):.3g} eV/Å)")
     ds = np.array([1.0, 1.0, 1.0, r2, r2, r2])
     pa = EV_PER_A3_TO_GPA * 1e9
-    return ds[None, :, None] * kv * ds[None, None, :] * pa, sv * ds * pa
+    out = (ds[None, :, None] * kv * ds[None, None, :] * pa if tangent else None, sv * ds * pa)
+    return (*out, uv) if shift else out
 
 
 def uniaxial_modulus(c11_gpa: float, c12_gpa: float, c44_gpa: float, direction) -> float:

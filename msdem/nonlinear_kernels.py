@@ -163,12 +163,13 @@ def _cell_state(p, sites, u, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forc
 
 @nb.njit(cache=True)
 def relaxed_tangents(p, a0, sites, cell, count, nbr_j, nbr_shift, strains, gamma, h, shift_h, fmax, max_iter,
-                     out_k, out_s, out_force):
+                     want_k, out_k, out_s, out_u, out_force):
     # for each Voigt strain v of `strains` (k, 6): the sublattice shift relaxed (chord steps with the zero-strain
     # W_uu, by central differences of step shift_h Å, from u = Γ v, Γ (3, 6) the first-order relaxation path at
     # zero strain, until the second site's force is below fmax eV/Å), the relaxed second Piola–Kirchhoff stress S (eV/Å³,
     # Voigt) and the relaxed tangent dS/dv = W_vv − W_vu W_uu⁻¹ W_uv (central differences of the exact ∂W/∂v
-    # and ∂W/∂u, step h in strain); the force left (eV/Å). See msdem.nonlinear.relaxed_tangent_mandel.
+    # and ∂W/∂u, step h in strain; only with want_k); the relaxed shift u (Å, reference frame) and the force left
+    # (eV/Å). See msdem.nonlinear.relaxed_tangent_mandel.
     kk = nbr_j.shape[1]
     scratch = np.empty((11, kk))
     iscratch = np.empty(kk, dtype=np.int64)
@@ -205,8 +206,11 @@ def relaxed_tangents(p, a0, sites, cell, count, nbr_j, nbr_shift, strains, gamma
                 break
             u -= chord @ du
         out_force[m] = force
+        out_u[m] = u
         _cell_state(p, sites, u, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, scratch, iscratch, s, du)
         out_s[m] = s
+        if not want_k:
+            continue
         for k in range(3):
             d = u.copy()
             d[k] += shift_h

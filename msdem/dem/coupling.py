@@ -21,8 +21,9 @@
   element takes the first-order prediction s_i + K_i·Δx of a stored state i (K_i the exact relaxed tangent
   at x_i; the state it was last predicted from while that state's estimate holds, else the nearest:
   `_stress_shared`) when the estimated error a_i·|Δx|² (a_i the largest curvature measured) is at most `tol` × the larger of its predicted stress and
-  predicted stress step, otherwise its sample is relaxed exactly (warm-started from its own last
-  relaxation) and the result stored. Within one macro step the rejected elements are relaxed in
+  predicted stress step, otherwise its sample is relaxed exactly and the result stored: from the
+  2-atom cell's relaxed state of its strain, which FIRE confirms on the sample's own forces (0 K, no
+  perturbations; else from its own last relaxation). Within one macro step the rejected elements are relaxed in
   rounds: the first of them, then any other farther from every state relaxed in this round than
   sqrt(tol·|s|/a) (nearer ones wait for the round's new states), at most SHARED_ROUNDS rounds. In a
   distributed run every rank's new states (and curvature measurements) are gathered after each
@@ -42,7 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from msdem.dem.model import max_wave_speed
-from msdem.dem.response_db import ResponseDatabase, cauchy, held_round, predict
+from msdem.dem.response_db import ResponseDatabase, cauchy, held_round, lattice_green_lagrange, predict
 from msdem.elasticity import (cubic_stiffness_pa, from_mandel, mandel, mandel_stiffness, rotate_stiffness,
                               stiffness_from_mandel)
 from msdem.sample.backend import SampleBackend
@@ -140,6 +141,14 @@ class SampleLaw:
         # shared: each stored state's tangent exact (the 2-atom cell relaxed at its strain: the 0 K samples'
         # tangent on the homogeneous branch) instead of the parent's secant-updated one (thermal samples)
         self.exact_tangents = mode == "shared" and not hasattr(batch, "temperature")
+        # shared: a stored state's relaxation starts at the 2-atom cell's relaxed state of its strain (not with
+        # perturbations, which test the homogeneous branch from the element's own state)
+        self.exact_start = self.exact_tangents and getattr(batch, "perturb_A", 0.0) == 0.0
+        if self.exact_start:
+            from msdem.crystal import diamond_fractional
+
+            self._ideal_frac = diamond_fractional(batch.n_cells)
+            self._second_site = (np.arange(len(self._ideal_frac)) % 8 >= 4).astype(float)  # DIAMOND_BASIS[4:]
         self._init_reference()
         if mode == "shared":
             self._init_database()
@@ -226,8 +235,8 @@ class SampleLaw:
             return self._stress_shared(d, active)
         return self._stress_adaptive(d, active)
 
-    def _relax(self, d, todo) -> dict:
-        out = self.batch.relax(d, active=todo)
+    def _relax(self, d, todo, start_frac=None) -> dict:
+        out = self.batch.relax(d, active=todo) if start_frac is None else self.batch.relax(d, todo, start_frac)
         self._count(out, todo)
         self.last_energy[todo] = out.energy_eV_per_atom[todo]
         self.last_d[todo] = d[todo]
@@ -296,6 +305,19 @@ class SampleLaw:
         k0 = mandel_stiffness(self.c_crystal)
         self.db = ResponseDatabase(s0, 0.0, k0, self.KAPPA0 * np.linalg.eigvalsh(k0)[-1], self.batch.n_atoms)
         self.source[:] = 0
+
+    def _exact_start(self, d, idx) -> np.ndarray:
+        """Fractional positions (k, N, 3) of samples idx (ascending) at the relaxed homogeneous state of their
+        lattice-frame strain: the ideal lattice with the second sublattice shifted by the 2-atom cell's relaxed
+        u (msdem.nonlinear.relaxed_tangent_mandel), so that FIRE starts at the minimum it converges to on the
+        Cauchy–Born branch (it still checks every sample's own forces) instead of the element's stale state."""
+        from msdem.nonlinear import relaxed_tangent_mandel
+
+        strain = lattice_green_lagrange(d[idx], self.batch.rotations[idx])
+        u = relaxed_tangent_mandel(self.batch.params, self.batch.a_A, mandel(strain), tangent=False, shift=True,
+                                   fmax_eV_A=1e-8)[2]
+        n = self.batch.n_cells
+        return self._ideal_frac[None] + self._second_site[None, :, None] * (u / (n * self.batch.a_A))[:, None, :]
 
     def _relaxed_pk2(self, d, sigma, idx) -> np.ndarray:
         """Lattice-frame second Piola–Kirchhoff stresses J Qᵀ D⁻¹ σ D⁻ᵀ Q (k, 3, 3) of elements idx."""
@@ -404,7 +426,7 @@ class SampleLaw:
         idx = sel[loc]
         todo = np.zeros(self.n_elements, dtype=bool)
         todo[idx] = True
-        out = self._relax(d, todo)
+        out = self._relax(d, todo, self._exact_start(d, np.sort(idx)) if self.exact_start and store else None)
         sig = out.stress_GPa[idx] * GPA_PA
         self.last_stress[idx] = sig
         pending[loc] = False

@@ -35,6 +35,9 @@ curvature is measured at every relaxation that the estimate asked for: a = |s_ex
 of the parent's rejected prediction, which raises the parent's a (a running maximum,
 `SampleLaw.SHARED_CURVATURE_DECAY`) and the child inherits it; before the first measurement a_0 is
 KAPPA0 × the largest eigenvalue of C (`msdem.dem.coupling.SampleLaw.KAPPA0`).
+A state's sample relaxation (0 K, no perturbations) starts at the 2-atom cell's relaxed state of its
+strain (`SampleLaw._exact_start`): FIRE confirms it on the n-cell sample's own forces, usually in no
+step, where a start from the element's stale state took some thirty.
 """
 
 from __future__ import annotations

@@ -221,9 +221,12 @@ class SampleBackend(abc.ABC):
         """The deformations as (S, 3, 3) floats (module function `check_deformations`)."""
         return check_deformations(deformations, self.n_samples)
 
-    def relax(self, deformations, active=None) -> Relaxation:
+    def relax(self, deformations, active=None, start_frac=None) -> Relaxation:
         """Deform every (active) sample by D, relax from its warm start, return stress and diagnostics
-        (a `Relaxation`, fields RESULT_KEYS; zeros for the samples left alone, whose positions are kept)."""
+        (a `Relaxation`, fields RESULT_KEYS; zeros for the samples left alone, whose positions are kept).
+        `start_frac` (k, N, 3), one per active sample in index order: the fractional positions the relaxation
+        starts from instead of the warm start (the shared coupling's exact homogeneous state; not with
+        perturbations, whose seeded displacement it would replace)."""
         d = self.check_deformations(deformations)
         active = np.ones(self.n_samples, dtype=np.bool_) if active is None else np.asarray(active, dtype=np.bool_)
         # the strains and tolerances of the active samples only (a few of many: `shared` coupling)
@@ -237,7 +240,16 @@ class SampleBackend(abc.ABC):
         cells = self.cells(d)  # all of them: a back end may invert every cell
         perturb_of = np.full(self.n_samples, -1, dtype=np.int64)
         dfrac = np.zeros((0, self.n_atoms, 3))
-        if self.perturb_A > 0:
+        if start_frac is not None:  # the start itself: frac + dfrac with no predicted step
+            if self.perturb_A > 0:
+                raise ValueError("start_frac replaces the seeded perturbation: not with perturb_A > 0")
+            start_frac = np.asarray(start_frac, float)
+            if start_frac.shape != (len(act), self.n_atoms, 3):
+                raise ValueError(f"start_frac: shape {start_frac.shape}, expected {(len(act), self.n_atoms, 3)}")
+            dstrain[act] = 0.0
+            perturb_of[act] = np.arange(len(act))
+            dfrac = np.ascontiguousarray(start_frac - self._read("frac")[act])
+        elif self.perturb_A > 0:
             idx = np.flatnonzero(active & ~self.cauchy_born_last)
             perturb_of[idx] = np.arange(len(idx))
             dfrac = np.ascontiguousarray(self.perturbation_A(idx) @ np.linalg.inv(cells[idx]))
@@ -251,7 +263,7 @@ class SampleBackend(abc.ABC):
         out["converged"] = out["max_force_eV_per_A"] <= tol
         out["active"] = active
         out["tolerance_eV_per_A"] = tol
-        out["perturbed"] = perturb_of >= 0
+        out["perturbed"] = (perturb_of >= 0) & (start_frac is None)
         self._flag(out, active, tol)
         return Relaxation(**out)
 

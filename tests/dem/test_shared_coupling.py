@@ -419,3 +419,29 @@ def test_shared_estimate_bounds_the_error_where_the_path_turns(tol):
     s_old = np.array([old.stress(np.broadcast_to(d, (n, 3, 3)).copy()) for _, d, _ in path])
     err_old = np.linalg.norm(s_old - s_full, axis=(2, 3)) / np.linalg.norm(s_full, axis=(2, 3))
     assert np.max(err_old[40:]) > 3 * tol, np.max(err_old[40:]) / tol
+
+
+def test_exact_start_is_the_samples_minimum():
+    """A stored state's relaxation starts at the 2-atom cell's relaxed state of its strain (SampleLaw._exact_start):
+    on 8-atom samples at random 4 % strains FIRE takes no step from there at 1e-6 eV/Å (the start's force is below
+    1e-8), and the stress is the cold relaxation's (from the perfect lattice, 1e-10 eV/Å) to 2e-8 relative (measured
+    1–4e-9), where
+    an unrelaxed sample needs a relaxation. The start is refused with perturbations (it would replace them) and of the wrong shape."""
+    law = _law("shared", n=6, fmax=1e-6)
+    rng = np.random.default_rng(3)
+    g = 0.04 * rng.normal(size=(6, 3, 3))
+    d = np.eye(3) + g
+    idx = np.arange(6)
+    start = law._exact_start(d, idx)
+    out = law.batch.relax(d, np.ones(6, bool), start)
+    assert np.all(out.steps == 0) and np.all(out.converged)
+    cold = _batch(6, 1e-10, seed=3).relax(d)
+    rel = np.linalg.norm(out.stress_GPa - cold["stress_GPa"], axis=(1, 2)) / np.linalg.norm(cold["stress_GPa"], axis=(1, 2))
+    assert np.max(rel) < 2e-8, rel  # the start's force bound 1e-8 read as relative, twice (as the path test)
+    stale = _law("shared", n=6, fmax=1e-6).batch.relax(d)
+    assert np.all(stale.steps > 10)  # the warm start of an unrelaxed sample at 4 %: FIRE has work to do
+    with pytest.raises(ValueError, match="shape"):
+        law.batch.relax(d, np.ones(6, bool), start[:3])
+    pert = _batch(6, 1e-6, perturb_A=0.01)
+    with pytest.raises(ValueError, match="perturb_A"):
+        pert.relax(d, np.ones(6, bool), start)
