@@ -245,12 +245,18 @@ def analyse(rows, scene_defs):
                 f"{best['name']}, {best['finite']['speedup']:.1f}x faster than full (max error "
                 f"{100 * best['finite']['max_error_rel']:.3f} %); the goal of {GOAL_SPEEDUP:g}x is "
                 + ("met" if met else "NOT met"))
+    # FIRE atom-steps: a shared state's relaxation that starts at its minimum (the 2-atom cell's) takes none,
+    # its work is the 2-atom cell's evaluations, not counted here
+    no_fire = [r["name"] for r in ok if r["finite"]["sample_atom_steps"] == 0 and not r["finite"]["refused"]]
     work = max(ok, key=lambda r: r["finite"]["atom_steps_ratio"] or 0.0) if ok else None
-    if work is not None and work["finite"]["atom_steps_ratio"]:
+    if no_fire:
+        text += (f"; by sample work: {', '.join(no_fire)} took no FIRE atom-step (every stored state's relaxation "
+                 "started at its minimum, the 2-atom cell's)")
+    elif work is not None and work["finite"]["atom_steps_ratio"]:
         text += (f"; by sample work the best within {100 * GOAL_REL:g} % is {work['name']}: "
                  f"{work['finite']['atom_steps_ratio']:.1f}x fewer FIRE atom-steps than full")
     out = {"goal_rel": GOAL_REL, "goal_speedup": GOAL_SPEEDUP, "goal_met": met,
-           "best_work": work["name"] if work else None,
+           "best_work": work["name"] if work else None, "no_fire_steps": no_fire,
            "best_atom_steps_ratio": work["finite"]["atom_steps_ratio"] if work else None,
            "best_within_goal": best["name"] if best else None,
            "best_speedup": best["finite"]["speedup"] if best else None}
