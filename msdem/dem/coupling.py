@@ -140,7 +140,7 @@ class SampleLaw:
         self.frame = np.tile(np.eye(3), (n, 1, 1))  # shared: the m3̄m frame P its last prediction was made in
         # shared: each stored state's tangent exact (the 2-atom cell relaxed at its strain: the 0 K samples'
         # tangent on the homogeneous branch) instead of the parent's secant-updated one (thermal samples)
-        self.exact_tangents = mode == "shared" and not hasattr(batch, "temperature")
+        self.exact_tangents = mode == "shared" and float(batch.settings.temperature_K) == 0.0
         # shared: a stored state's relaxation starts at the 2-atom cell's relaxed state of its strain (not with
         # perturbations, which test the homogeneous branch from the element's own state)
         self.exact_start = self.exact_tangents and getattr(batch, "perturb_A", 0.0) == 0.0
