@@ -299,7 +299,13 @@ def transferability(params, reference=None, name: str = "candidate", potential: 
 
     e_dia = TersoffNumba(params).compute(a0 * PRIM_SITES, a0 * PRIM_CELL)[0] / 2.0
     m["diamond"] = {"a0_A": a0, "V_A3": a0**3 / 8.0, "E_eV_atom": e_dia}
-    calc, nl_ref = {}, None
+    calc = {}
+    if nonlinear_reference:  # read before the try: a bad reference is an input error, not a failed candidate
+        from msdem.nonlinear import load_nonlinear_reference
+
+        nl_ref = load_nonlinear_reference(nonlinear_reference)
+    else:
+        nl_ref = None
     try:
         structures = {k: cubic_structure(params, k) for k in ("sc", "bcc", "fcc")}
         structures["beta_tin"] = beta_tin(params)
@@ -316,9 +322,8 @@ def transferability(params, reference=None, name: str = "candidate", potential: 
         calc["nu_gamma_optical"] = gamma_optical_THz(diamond_phonopy(params, a0, supercell=2))
         m["gamma_optical_THz"] = calc["nu_gamma_optical"]
         if nonlinear_reference:
-            from msdem.nonlinear import elastic_constants_fast, load_nonlinear_reference, nonlinear_values
+            from msdem.nonlinear import elastic_constants_fast, nonlinear_values
 
-            nl_ref = load_nonlinear_reference(nonlinear_reference)
             m["nonlinear"] = elastic_constants_fast(params, a0)
             calc.update({k: m["nonlinear"][k] for k in NONLINEAR_PROPERTIES})
             curve_keys = [k for k, r in nl_ref["entries"].items() if "direction" in r]
