@@ -35,8 +35,12 @@ def compile_scene_kernels(config: dict) -> dict:
     dem = dem_settings(config)
     from msdem.scenes.spec import scene_coupling, scene_sample
 
+    # the pipeline's `dem` stage config has no scenes (results/config/dem.yaml: the scenes' shared settings),
+    # so without scenes every kernel family is compiled: the scenes that need them then find them on disk
     thermal = [name for name, sc in dem["scenes"].items() if scene_sample(dem, sc)["temperature_K"] > 0]
     shared = any(scene_coupling(dem, sc)["mode"] == "shared" for sc in dem["scenes"].values())
+    if not dem["scenes"]:
+        thermal, shared = ["(no scenes named)"], True
     dem = {**dem, "sample": {**dem["sample"], "temperature_K": 0.0}}  # the static kernels; thermal ones below
     if dem["backend"] != "cpu":
         return {"backend": dem["backend"], "compiled": [], "wall_s": 0.0,
@@ -55,6 +59,12 @@ def compile_scene_kernels(config: dict) -> dict:
         law = build_sample_law(PAPER_TABLE2, 6, {**dem, "coupling": {**dem["coupling"], "mode": "shared"}}, 0,
                                COMPILE_CUBIC_GPA, a_A=COMPILE_A0_A)
         run_tension(law, (1, 1, 1), (5.0, 5.0, 5.0), strain_max=1e-3, increments=1, max_stabilize_steps=3)
+        # its stored states' exact tangents and starts (msdem.nonlinear_kernels.relaxed_tangents), which a
+        # 1e-3 tension may not ask for
+        law._exact_start(np.tile(np.eye(3) + 1e-3 * np.diag([1.0, 0.0, 0.0]), (6, 1, 1)), np.arange(6))
+        from msdem.nonlinear import relaxed_tangent_mandel
+
+        relaxed_tangent_mandel(PAPER_TABLE2, COMPILE_A0_A, np.zeros((1, 6)))
         compiled.append("shared")
     if thermal:  # the thermal samples' MD kernels (msdem/sample/thermal.py): one short 64-atom window
         from msdem.crystal import diamond_fractional

@@ -53,12 +53,15 @@ def test_scenes_after_dem_compile_compile_nothing(tmp_path):
     env = {**os.environ, "NUMBA_CACHE_DIR": str(cache), "PYTHONPATH": str(ROOT)}
     config = tmp_path / "config.yaml"
     config.write_text(yaml.safe_dump(CONFIG))
+    stage = tmp_path / "dem.yaml"  # as the pipeline's dem stage config (results/config/dem.yaml): no scenes
+    stage.write_text(yaml.safe_dump({"dem": {k: v for k, v in CONFIG["dem"].items() if k != "scenes"}}))
     props = tmp_path / "properties.json"  # the paper's set (LAMMPS, Table 1 'calculated')
     props.write_text(json.dumps({"a0": 5.432, "C11": 165.6, "C12": 63.4, "C44": 78.1}))
     out = tmp_path / "numba_cache.json"
-    _msdem(["dem-compile", "--config", str(config), "--output", str(out), "--threads", "1"], env)
+    _msdem(["dem-compile", "--config", str(stage), "--output", str(out), "--threads", "1"], env)
     record = json.loads(out.read_text())
-    assert record["compiled"] == ["tension", "plate", "shared"] and record["wall_s"] > 0
+    # without scenes every kernel family (it compiled no shared ones before: each shared scene paid for them)
+    assert record["compiled"] == ["tension", "plate", "shared", "thermal"] and record["wall_s"] > 0
     before = _compiled(cache)
     assert any("relax_batch" in name for name in before), sorted(before)
     for scene in ("tension_6", "plate_384", "tension_6_shared"):
