@@ -129,6 +129,9 @@ class HeldOut:
         self.entries = score_entries(reference, nonlinear)
         self.a = float(a_star_A)
         self.vacancy_cells = vacancy_cells
+        # None: the vacancy relaxes up to 5000 iterations; a number: at most that many, and a relaxation left
+        # above 1e-4 eV/Å raises (the trade-off front's trial points: msdem.fit.pareto.pareto_front)
+        self.vacancy_max_iter = None
 
     # -- relaxations (numba), warm-started from `state` ----------------------------------------
     def _relax(self, params, state: dict) -> dict:
@@ -183,7 +186,13 @@ class HeldOut:
         start = state.get("vacancy")
         if start is None:
             start = np.delete(pos, 0, 0) + 0.02 * np.random.default_rng(1).normal(size=(len(pos) - 1, 3))
-        relaxed = relax_positions(lambda x: eng.compute(x, cell)[:2], start, fmax_eV_A=1e-5, max_iter=5000)
+        relaxed = relax_positions(lambda x: eng.compute(x, cell)[:2], start, fmax_eV_A=1e-5,
+                                  max_iter=self.vacancy_max_iter or 5000)
+        if self.vacancy_max_iter is not None:  # a runaway (the vacancy far from its warm start) is refused
+            force = float(np.max(np.abs(eng.compute(relaxed, cell)[1][1:])))
+            if force > 1e-4:
+                raise RuntimeError(f"vacancy relaxation: force {force:.3g} eV/Å left after {self.vacancy_max_iter} "
+                                   "iterations")
         state["vacancy"] = relaxed
         geo["vacancy"] = (relaxed, cell)
         geo["perfect"] = (pos, cell)

@@ -97,6 +97,10 @@ class _Objective:
         return out
 
 
+#: the trade-off front's cap on a trial point's vacancy relaxation (msdem.fit.heldout.HeldOut.vacancy_max_iter)
+FRONT_VACANCY_MAX_ITER = 500
+
+
 def hold_a0(loss, cons, u, tol: float = 1e-12, max_iter: int = 20):
     """Newton steps along ∇(dE/da) until dE/da(a*) = 0 (|·| < tol eV/Å): the nearest set in
     equilibrium at a*; None if it does not converge or leaves fit.bounds."""
@@ -143,6 +147,10 @@ def pareto_front(loss, heldout, u0, weights, *, max_iter: int, grad_weight: floa
     front = [_point(loss, cons, heldout, np.inf, u, h, calc, state, evaluations=1, iterations=0, wall_s=0.0,
                     message="the exact walked fit")]
     bounds = loss.u_bounds()
+    # a trial point whose vacancy does not relax in 500 iterations from the weight's start state is rejected:
+    # the walked fit's relaxations take a median 10 and a 90th percentile 30, while one in 150 trial points ran
+    # to the 5000-iteration limit (15 s each: with the curve entries, most of the front's time)
+    heldout.vacancy_max_iter = FRONT_VACANCY_MAX_ITER
     for w in weights:
         t0 = time.perf_counter()
         prev = front[-1]
@@ -167,6 +175,7 @@ def pareto_front(loss, heldout, u0, weights, *, max_iter: int, grad_weight: floa
         p = front[-1]
         log.info("weight %.3g: target RMS %.4f, held-out score %.4f (%d evaluations, %.1f s; %s)", w,
                  p["target_rms_rel"], p["heldout_score"], obj.evaluations, p["wall_s"], message)
+    heldout.vacancy_max_iter = None
     return front
 
 

@@ -198,3 +198,16 @@ def test_walk_record_names_variables_on_their_bounds(tmp_path):
                                  "manifold": {"walks": [walk]}}, tmp_path)
     assert "(polytypes, surfaces, vacancy alone 4.170 -> 1.000)" in text
     assert "A = 19992.4 on its fit.bounds bound 20000" in text
+
+
+def test_capped_vacancy_relaxation_refuses_a_runaway():
+    """The front's cap (HeldOut.vacancy_max_iter): a vacancy left above 1e-4 eV/Å after that many iterations
+    raises (the front rejects the trial point), where the uncapped evaluation relaxes it and scores it."""
+    a0 = equilibrium_lattice_constant(PAPER_TABLE2)
+    ho = HeldOut(REF, a0)
+    h, _, calc, state = ho.evaluate(PAPER_TABLE2)
+    ho.vacancy_max_iter = 2
+    with pytest.raises(RuntimeError, match="vacancy relaxation"):
+        ho.evaluate(PAPER_TABLE2)  # from the perturbed cold start: two iterations are not enough
+    ho.vacancy_max_iter = 500
+    assert ho.evaluate(PAPER_TABLE2, state)[0] == pytest.approx(h, rel=1e-9)
