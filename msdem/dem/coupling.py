@@ -20,11 +20,11 @@
   potential (msdem/dem/response_db.py), keyed by the canonical lattice-frame Green–Lagrange strain; an
   element takes the first-order prediction s_i + K_i·Δx of a stored state i (K_i the exact relaxed tangent
   at x_i; the state it was last predicted from while that state's estimate holds, else the nearest:
-  `_stress_shared`) when the estimated error a_i·|Δx|² (a_i the largest curvature measured) is at most `tol` × the larger of its predicted stress and
-  predicted stress step, otherwise its sample is relaxed exactly and the result stored: from the
-  2-atom cell's relaxed state of its strain, which FIRE confirms on the sample's own forces (0 K, no
-  perturbations; else from its own last relaxation). Within one macro step the rejected elements are relaxed in
-  rounds: the first of them, then any other farther from every state relaxed in this round than
+  `_stress_shared`) when the estimated error a_i·|Δx|² (a_i the largest curvature measured) is at most
+  `tol` × the larger of its predicted stress and predicted stress step, otherwise its sample is relaxed
+  exactly and the result stored: from the 2-atom cell's relaxed state of its strain, which FIRE confirms
+  on the sample's own forces (0 K, no perturbations; else from its own last relaxation). Within one
+  macro step the rejected elements are relaxed in rounds: the first of them, then any other farther from every state relaxed in this round than
   sqrt(tol·|s|/a) (nearer ones wait for the round's new states), at most SHARED_ROUNDS rounds. In a
   distributed run every rank's new states (and curvature measurements) are gathered after each
   round and applied in rank order, so all ranks hold one table. Relaxations that did not converge
@@ -143,7 +143,7 @@ class SampleLaw:
         self.exact_tangents = mode == "shared" and float(batch.settings.temperature_K) == 0.0
         # shared: a stored state's relaxation starts at the 2-atom cell's relaxed state of its strain (not with
         # perturbations, which test the homogeneous branch from the element's own state)
-        self.exact_start = self.exact_tangents and getattr(batch, "perturb_A", 0.0) == 0.0
+        self.exact_start = self.exact_tangents and batch.perturb_A == 0.0
         if self.exact_start:
             from msdem.crystal import diamond_fractional
 
