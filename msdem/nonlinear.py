@@ -310,21 +310,38 @@ def _relaxation_path_of(params: TersoffParams, a0_A: float) -> np.ndarray:
     return np.ascontiguousarray(relaxation_path(_PrimitiveCellEngine(params, a0_A), a0_A))
 
 
+@functools.lru_cache(maxsize=32)
+def _primitive_neighbors(params: TersoffParams, a0_A: float, skin_A: float):
+    """The 2-atom primitive cell (sites, cell, count, nbr_j, nbr_shift) of lattice constant a0_A with its
+    neighbour list at the reference, skin `skin_A` (cached: the shared coupling asks for it every round)."""
+    from msdem.tersoff.kernel import NeighborList
+
+    sites, cell = a0_A * PRIM_SITES, a0_A * PRIM_CELL
+    nl = NeighborList(params.cutoff, skin_A)
+    nl.update(sites, cell, (True, True, True))
+    return (np.ascontiguousarray(sites, float), np.ascontiguousarray(cell, float), nl.count.copy(), nl.nbr_j.copy(),
+            nl.nbr_shift.copy())
+
+
+TANGENT_SKIN_STEP_A = 0.25
+"""The primitive-cell tangent's neighbour-list skin is rounded up to a multiple of this (a few cached lists)."""
+
+
 def relaxed_tangent_mandel(params: TersoffParams, a0_A: float, strains_mandel, *, strain_step: float = 1e-5,
                            shift_step_A: float = 1e-5, fmax_eV_A: float = 1e-10, tangent: bool = True,
-                           shift: bool = False):
+                           shift: bool = False, evals: bool = False):
     """(K (k, 6, 6) in Pa, S (k, 6) in Pa), Mandel: the relaxed tangent dS/dE and the relaxed second
     Piola–Kirchhoff stress of the diamond crystal at each Green–Lagrange strain E (Mandel 6-vectors, the
     cube frame of the crystal of lattice constant a0_A), on the 2-atom primitive cell: the sublattice shift
-    relaxed by Newton steps, then K = W_EE − W_Eu W_uu⁻¹ W_uE (central differences of the exact numba ∂W/∂E
-    and ∂W/∂u). On the homogeneous (Cauchy–Born) branch this is the tangent of any n-cell sample relaxed at
-    that strain: the exact tangents of the shared coupling's stored states (msdem.dem.coupling). The
-    neighbour list is built at the reference with a skin that covers the largest stretch. With `shift` also the
-    relaxed sublattice shift u (k, 3), Å in the reference cube frame (the second site of PRIM_SITES at
-    a0·PRIM_SITES[1] + u before the deformation); `tangent=False` skips K (returned as None)."""
+    relaxed by quasi-Newton (BFGS) steps from the first-order path, then K = W_EE − W_Eu W_uu⁻¹ W_uE (central
+    differences of the exact numba ∂W/∂E and ∂W/∂u: 18 cell evaluations). On the homogeneous (Cauchy–Born)
+    branch this is the tangent of any n-cell sample relaxed at that strain: the exact tangents of the shared
+    coupling's stored states (msdem.dem.coupling). The neighbour list is built at the reference with a skin
+    that covers the largest stretch (cached). With `shift` also the relaxed sublattice shift u (k, 3), Å in the
+    reference cube frame (the second site of PRIM_SITES at a0·PRIM_SITES[1] + u before the deformation);
+    `tangent=False` skips K (returned as None); with `evals` last the cell evaluations (k,) each strain used."""
     from msdem.elasticity import from_mandel as from_mandel_strain
     from msdem.nonlinear_kernels import relaxed_tangents
-    from msdem.tersoff.kernel import NeighborList
 
     x = np.atleast_2d(np.asarray(strains_mandel, float))
     r2 = np.sqrt(2.0)
@@ -333,22 +350,25 @@ def relaxed_tangent_mandel(params: TersoffParams, a0_A: float, strains_mandel, *
     stretch_min = float(np.sqrt(np.min(lam)))
     if stretch_min <= 0.5:
         raise ValueError(f"strain too large for the primitive-cell tangent (smallest stretch {stretch_min:.3g})")
-    sites, cell = a0_A * PRIM_SITES, a0_A * PRIM_CELL
-    nl = NeighborList(params.cutoff, params.cutoff * (1.0 / stretch_min - 1.0) + 0.3)
-    nl.update(sites, cell, (True, True, True))
+    need = params.cutoff * (1.0 / stretch_min - 1.0) + 0.3
+    skin = TANGENT_SKIN_STEP_A * np.ceil(need / TANGENT_SKIN_STEP_A)
+    sites, cell, count, nbr_j, nbr_shift = _primitive_neighbors(params, float(a0_A), float(skin))
     k = len(voigt)
     kv, sv, uv, force = np.empty((k, 6, 6)), np.empty((k, 6)), np.empty((k, 3)), np.empty(k)
-    gamma = _relaxation_path_of(params, float(a0_A))  # the chord steps' start u = Γ v
-    relaxed_tangents(params.as_array(), float(a0_A), np.ascontiguousarray(sites, float), np.ascontiguousarray(cell, float),
-                     nl.count, nl.nbr_j, nl.nbr_shift, voigt, gamma, float(strain_step), float(shift_step_A),
-                     float(fmax_eV_A), 200, bool(tangent), kv, sv, uv, force)
+    n_evals = np.empty(k, dtype=np.int64)
+    gamma = _relaxation_path_of(params, float(a0_A))  # the relaxation's start u = Γ v
+    relaxed_tangents(params.as_array(), float(a0_A), sites, cell, count, nbr_j, nbr_shift, voigt, gamma,
+                     float(strain_step), float(shift_step_A), float(fmax_eV_A), 200, bool(tangent), kv, sv, uv, force,
+                     n_evals)
     if np.any(force >= fmax_eV_A):
         raise RuntimeError(f"primitive-cell tangent: the sublattice did not relax below {fmax_eV_A} eV/Å "
                            f"(force {np.max(force):.3g} eV/Å)")
     ds = np.array([1.0, 1.0, 1.0, r2, r2, r2])
     pa = EV_PER_A3_TO_GPA * 1e9
     out = (ds[None, :, None] * kv * ds[None, None, :] * pa if tangent else None, sv * ds * pa)
-    return (*out, uv) if shift else out
+    if shift:
+        out = (*out, uv)
+    return (*out, n_evals) if evals else out
 
 
 def uniaxial_modulus(c11_gpa: float, c12_gpa: float, c44_gpa: float, direction) -> float:

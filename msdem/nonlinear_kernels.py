@@ -145,7 +145,11 @@ def uniaxial_curve(p, a0, sites, cell, count, nbr_j, nbr_shift, n, strains, shif
 def _cell_state(p, sites, u, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, scratch, iscratch,
                 out_s, out_du):
     # (∂W/∂v (6,), ∂W/∂u (3,)) at stretch f (its inverse finv, the strained cell cf) with the second site
-    # shifted by u: strain_state with the stretch and every buffer the caller's (2-atom cell, no allocation)
+    # shifted by u: strain_state with the stretch and every buffer the caller's (2-atom cell, no allocation).
+    # `count` holds the first atom's bonds only (count[1] = 0): a 2-atom cell of one species is centrosymmetric
+    # about the midpoint of its two sites for every F and u (the inversion swaps the sublattices), so the second
+    # site energy equals the first, E = 2 E_1(r), r the offset of the second sublattice: the virial and the
+    # second site's force are twice those of the first atom's bonds, at half the cost
     for a in range(2):
         for i in range(3):
             x = sites[a, 0] * f[i, 0] + sites[a, 1] * f[i, 1] + sites[a, 2] * f[i, 2]
@@ -154,6 +158,10 @@ def _cell_state(p, sites, u, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forc
             pos[a, i] = x
     efv_core(pos, cf, count, nbr_j, nbr_shift, p, forces, virial, scratch[0:3].T, scratch[3], scratch[4], scratch[5],
              iscratch, scratch[6:11])
+    for i in range(3):
+        forces[1, i] *= 2.0
+        for j in range(3):
+            virial[i, j] *= 2.0
     s = finv @ virial @ finv.T
     out_s[0], out_s[1], out_s[2] = s[0, 0] / v0, s[1, 1] / v0, s[2, 2] / v0
     out_s[3], out_s[4], out_s[5] = s[1, 2] / v0, s[0, 2] / v0, s[0, 1] / v0
@@ -162,23 +170,45 @@ def _cell_state(p, sites, u, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forc
 
 
 @nb.njit(cache=True)
+def _upper_inverse(f, out):
+    # the inverse of an upper-triangular 3 x 3 matrix (a `stretch`), into out
+    out[:, :] = 0.0
+    out[0, 0], out[1, 1], out[2, 2] = 1.0 / f[0, 0], 1.0 / f[1, 1], 1.0 / f[2, 2]
+    out[0, 1] = -f[0, 1] * out[1, 1] * out[0, 0]
+    out[1, 2] = -f[1, 2] * out[2, 2] * out[1, 1]
+    out[0, 2] = -(f[0, 1] * out[1, 2] + f[0, 2] * out[2, 2]) * out[0, 0]
+
+
+@nb.njit(cache=True)
+def _strained_cell(cell, f, out):
+    # cell @ f.T (the rows of `cell` deformed by f), into out
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = cell[i, 0] * f[j, 0] + cell[i, 1] * f[j, 1] + cell[i, 2] * f[j, 2]
+
+
+@nb.njit(cache=True)
 def relaxed_tangents(p, a0, sites, cell, count, nbr_j, nbr_shift, strains, gamma, h, shift_h, fmax, max_iter,
-                     want_k, out_k, out_s, out_u, out_force):
-    # for each Voigt strain v of `strains` (k, 6): the sublattice shift relaxed (chord steps with the zero-strain
-    # W_uu, by central differences of step shift_h Å, from u = Γ v, Γ (3, 6) the first-order relaxation path at
-    # zero strain, until the second site's force is below fmax eV/Å), the relaxed second Piola–Kirchhoff stress S (eV/Å³,
-    # Voigt) and the relaxed tangent dS/dv = W_vv − W_vu W_uu⁻¹ W_uv (central differences of the exact ∂W/∂v
-    # and ∂W/∂u, step h in strain; only with want_k); the relaxed shift u (Å, reference frame) and the force left
-    # (eV/Å). See msdem.nonlinear.relaxed_tangent_mandel.
+                     want_k, out_k, out_s, out_u, out_force, out_evals):
+    # for each Voigt strain v of `strains` (k, 6): the sublattice shift relaxed (quasi-Newton steps from u = Γ v,
+    # Γ (3, 6) the first-order relaxation path at zero strain, their inverse Hessian the zero-strain W_uu⁻¹ (by
+    # central differences of step shift_h Å) updated by BFGS at each step, until the second site's force is below
+    # fmax eV/Å), the relaxed second Piola–Kirchhoff stress S (eV/Å³, Voigt) and the relaxed tangent
+    # dS/dv = W_vv − W_vu W_uu⁻¹ W_uv (central differences of the exact ∂W/∂v and ∂W/∂u, step h in strain; only
+    # with want_k); the relaxed shift u (Å, reference frame), the force left (eV/Å) and the cell evaluations
+    # used. See msdem.nonlinear.relaxed_tangent_mandel.
     kk = nbr_j.shape[1]
     scratch = np.empty((11, kk))
     iscratch = np.empty(kk, dtype=np.int64)
     pos, forces, virial = np.empty((2, 3)), np.empty((2, 3)), np.empty((3, 3))
     s, du, s2, du2 = np.empty(6), np.empty(3), np.empty(6), np.empty(3)
     w_vv, w_uv, w_uu = np.empty((6, 6)), np.empty((3, 6)), np.empty((3, 3))
+    count = count.copy()
+    count[1] = 0  # the first atom's bonds only (_cell_state: the second site's are their inversion)
+    finv, fjinv, cf, cfj = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
     v0 = a0 ** 3 / 4.0
-    # the chord matrix: W_uu at zero strain (the relaxation moves W_uu by O(strain): each chord step then cuts
-    # the force by about that factor, one evaluation a step instead of Newton's seven)
+    # the zero-strain W_uu, whose inverse starts each relaxation's inverse Hessian (the relaxation moves W_uu by
+    # O(strain); BFGS then corrects it from the steps taken, one evaluation a step instead of Newton's seven)
     eye = np.eye(3)
     zero3 = np.zeros(3)
     for k in range(3):
@@ -191,46 +221,68 @@ def relaxed_tangents(p, a0, sites, cell, count, nbr_j, nbr_shift, strains, gamma
                     s, du)
         w_uu[:, k] = (du2 - du) / (2.0 * shift_h)
     chord = np.linalg.inv(0.5 * (w_uu + w_uu.T))
+    hinv = np.empty((3, 3))
+    step, g_old, y = np.empty(3), np.empty(3), np.empty(3)
     for m in range(strains.shape[0]):
         v = strains[m].copy()
         u = gamma @ v
         f = stretch(v)
-        finv = np.linalg.inv(f)
-        cf = cell @ f.T
+        _upper_inverse(f, finv)
+        _strained_cell(cell, f, cf)
+        hinv[:, :] = chord
         force = 0.0
+        evals = 0
         for it in range(max_iter + 1):
             _cell_state(p, sites, u, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, scratch, iscratch,
                         s, du)
+            evals += 1
             force = max(abs(forces[1, 0]), abs(forces[1, 1]), abs(forces[1, 2]))
+            if it > 0:  # BFGS update of the inverse Hessian from the step taken (skipped if not curving up)
+                for i in range(3):
+                    y[i] = du[i] - g_old[i]
+                sy = step[0] * y[0] + step[1] * y[1] + step[2] * y[2]
+                if sy > 0.0:
+                    hy = hinv @ y
+                    yhy = y[0] * hy[0] + y[1] * hy[1] + y[2] * hy[2]
+                    for i in range(3):
+                        for j in range(3):
+                            hinv[i, j] += ((sy + yhy) * step[i] * step[j] / sy - hy[i] * step[j] - step[i] * hy[j]) / sy
             if force < fmax or it == max_iter:
                 break
-            u -= chord @ du
+            for i in range(3):
+                step[i] = -(hinv[i, 0] * du[0] + hinv[i, 1] * du[1] + hinv[i, 2] * du[2])
+                g_old[i] = du[i]
+            u += step
         out_force[m] = force
         out_u[m] = u
-        _cell_state(p, sites, u, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, scratch, iscratch, s, du)
         out_s[m] = s
-        if not want_k:
-            continue
-        for k in range(3):
-            d = u.copy()
-            d[k] += shift_h
-            _cell_state(p, sites, d, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, scratch, iscratch,
-                        s2, du2)
-            d[k] -= 2.0 * shift_h
-            _cell_state(p, sites, d, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, scratch, iscratch,
-                        s, du)
-            w_uu[:, k] = (du2 - du) / (2.0 * shift_h)
-        for j in range(6):
-            vj = v.copy()
-            vj[j] += h
-            fj = stretch(vj)
-            _cell_state(p, sites, u, fj, np.linalg.inv(fj), v0, count, nbr_j, nbr_shift, pos, cell @ fj.T, forces,
-                        virial, scratch, iscratch, s2, du2)
-            vj[j] -= 2.0 * h
-            fj = stretch(vj)
-            _cell_state(p, sites, u, fj, np.linalg.inv(fj), v0, count, nbr_j, nbr_shift, pos, cell @ fj.T, forces,
-                        virial, scratch, iscratch, s, du)
-            w_vv[:, j] = (s2 - s) / (2.0 * h)
-            w_uv[:, j] = (du2 - du) / (2.0 * h)
-        w_uu = 0.5 * (w_uu + w_uu.T)
-        out_k[m] = 0.5 * (w_vv + w_vv.T) - w_uv.T @ np.linalg.solve(w_uu, w_uv)
+        if want_k:
+            for k in range(3):
+                d = u.copy()
+                d[k] += shift_h
+                _cell_state(p, sites, d, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, scratch,
+                            iscratch, s2, du2)
+                d[k] -= 2.0 * shift_h
+                _cell_state(p, sites, d, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, scratch,
+                            iscratch, s, du)
+                w_uu[:, k] = (du2 - du) / (2.0 * shift_h)
+            for j in range(6):
+                vj = v.copy()
+                vj[j] += h
+                fj = stretch(vj)
+                _upper_inverse(fj, fjinv)
+                _strained_cell(cell, fj, cfj)
+                _cell_state(p, sites, u, fj, fjinv, v0, count, nbr_j, nbr_shift, pos, cfj, forces, virial, scratch,
+                            iscratch, s2, du2)
+                vj[j] -= 2.0 * h
+                fj = stretch(vj)
+                _upper_inverse(fj, fjinv)
+                _strained_cell(cell, fj, cfj)
+                _cell_state(p, sites, u, fj, fjinv, v0, count, nbr_j, nbr_shift, pos, cfj, forces, virial, scratch,
+                            iscratch, s, du)
+                w_vv[:, j] = (s2 - s) / (2.0 * h)
+                w_uv[:, j] = (du2 - du) / (2.0 * h)
+            evals += 18
+            w_uu = 0.5 * (w_uu + w_uu.T)
+            out_k[m] = 0.5 * (w_vv + w_vv.T) - w_uv.T @ np.linalg.solve(w_uu, w_uv)
+        out_evals[m] = evals

@@ -43,7 +43,8 @@ from __future__ import annotations
 import numpy as np
 
 from msdem.dem.model import max_wave_speed
-from msdem.dem.response_db import ResponseDatabase, cauchy, held_round, lattice_green_lagrange, predict
+from msdem.dem.response_db import (ResponseDatabase, canonical_states, cauchy, greedy_cover, held_round,
+                                   lattice_green_lagrange, predict)
 from msdem.elasticity import (cubic_stiffness_pa, from_mandel, mandel, mandel_stiffness, rotate_stiffness,
                               stiffness_from_mandel)
 from msdem.sample.backend import SampleBackend
@@ -118,6 +119,7 @@ class SampleLaw:
         self.e0 = None
         self.relaxations = 0
         self.atom_steps = 0
+        self.cell_evaluations = 0  # shared, 0 K: 2-atom cell evaluations of the stored states' tangents and starts
         self.calls = -1  # macro steps evaluated (0 = the initial state); the halo path's two calls share one D
         self._seen = None
         self.unconverged = np.zeros(n, dtype=int)
@@ -166,7 +168,7 @@ class SampleLaw:
 
     _STATE = ("last_d", "last_stress", "last_energy", "e0", "relaxations", "atom_steps", "calls", "unconverged",
               "k_mandel", "h_ref", "s_hat_ref", "curvature", "work_since", "private", "source", "energy_w", "d_seen",
-              "frame")
+              "frame", "cell_evaluations")
 
     def state_dict(self) -> dict:
         """The law's history, its samples' state and (shared) the database (copies: later steps do not
@@ -178,7 +180,8 @@ class SampleLaw:
 
     def load_state_dict(self, state: dict) -> None:
         for k in self._STATE:
-            if k in state["law"] or k not in ("private", "source", "energy_w", "d_seen", "frame"):  # a checkpoint before `shared`
+            if k in state["law"] or k not in ("private", "source", "energy_w", "d_seen", "frame", "cell_evaluations"):
+                # (those missing: a checkpoint written before `shared` or before its exact tangents)
                 setattr(self, k, _copy(state["law"][k]))
         self.batch.load_state_dict(state["batch"])
         if self.db is not None:
@@ -192,8 +195,10 @@ class SampleLaw:
     def work_counters(self) -> dict:
         """This law's sample work so far: relaxations (element relaxations after the reference one) and
         sample atom-steps (FIRE steps × atoms, the reference relaxation at D = I included); shared: also
-        the database's states and queries."""
+        the database's states and queries, and (0 K) the 2-atom cell evaluations of its states' tangents and starts."""
         out = {"relaxations": int(self.relaxations), "sample_atom_steps": int(self.atom_steps)}
+        if self.exact_tangents:
+            out["cell_evaluations"] = int(self.cell_evaluations)
         if self.db is not None:  # every rank holds the one table: its states are counted on rank 0 (a sum over
             # the ranks is then the table's size), its queries on each rank
             out.update({"database_states": int(self.db.n) if self.comm.rank == 0 else 0,
@@ -308,23 +313,30 @@ class SampleLaw:
 
     def _exact_start(self, d, idx) -> np.ndarray:
         """Fractional positions (k, N, 3) of samples idx (ascending) at the relaxed homogeneous state of their
-        lattice-frame strain: the ideal lattice with the second sublattice shifted by the 2-atom cell's relaxed
-        u (msdem.nonlinear.relaxed_tangent_mandel), so that FIRE starts at the minimum it converges to on the
-        Cauchy–Born branch (it still checks every sample's own forces) instead of the element's stale state."""
+        lattice-frame strain (`_start_from_shift` of the 2-atom cell's relaxed u)."""
         from msdem.nonlinear import relaxed_tangent_mandel
 
         strain = lattice_green_lagrange(d[idx], self.batch.rotations[idx])
-        u = relaxed_tangent_mandel(self.batch.params, self.batch.a_A, mandel(strain), tangent=False, shift=True,
-                                   fmax_eV_A=1e-8)[2]
+        u = relaxed_tangent_mandel(self.batch.params, self.batch.a_A, mandel(strain), tangent=False, shift=True)[2]
+        return self._start_from_shift(u)
+
+    def _start_from_shift(self, u) -> np.ndarray:
+        """Fractional positions (k, N, 3) of the ideal n-cell sample with its second sublattice shifted by the
+        2-atom cell's relaxed u (k, 3) Å (msdem.nonlinear.relaxed_tangent_mandel, lattice frame), so that FIRE
+        starts at the minimum it converges to on the Cauchy–Born branch (it still checks every sample's own
+        forces) instead of the element's stale state."""
         n = self.batch.n_cells
         return self._ideal_frac[None] + self._second_site[None, :, None] * (u / (n * self.batch.a_A))[:, None, :]
 
-    def _relaxed_pk2(self, d, sigma, idx) -> np.ndarray:
-        """Lattice-frame second Piola–Kirchhoff stresses J Qᵀ D⁻¹ σ D⁻ᵀ Q (k, 3, 3) of elements idx."""
-        dinv = np.linalg.inv(d[idx])
-        q = self.batch.rotations[idx]
-        s = np.linalg.det(d[idx])[:, None, None] * (dinv @ sigma @ np.transpose(dinv, (0, 2, 1)))
-        return np.transpose(q, (0, 2, 1)) @ s @ q
+    def _lattice_tangents(self, d, idx) -> tuple[np.ndarray, np.ndarray]:
+        """(K (k, 6, 6) Pa, u (k, 3) Å): the relaxed tangent and sublattice shift of the 2-atom cell at each
+        element's own lattice-frame strain (one compiled call for a state's tangent and its sample's start)."""
+        from msdem.nonlinear import relaxed_tangent_mandel
+
+        strain = mandel(lattice_green_lagrange(d[idx], self.batch.rotations[idx]))
+        k, _, u, evals = relaxed_tangent_mandel(self.batch.params, self.batch.a_A, strain, shift=True, evals=True)
+        self.cell_evaluations += int(evals.sum())
+        return k, u
 
     def _stress_shared(self, d, active) -> np.ndarray:
         """The database's prediction where its estimate allows, exact relaxations (stored) elsewhere; an
@@ -403,15 +415,8 @@ class SampleLaw:
     @staticmethod
     def _cover(x, radius2) -> np.ndarray:
         """Greedy cover of rejected strains x (k, 6), in their order: the indices of those relaxed in this
-        round (each farther than sqrt(radius2) of every earlier pick from it)."""
-        left = np.arange(len(x))
-        picks = []
-        while left.size:
-            i = left[0]
-            picks.append(i)
-            dist2 = np.sum((x[left] - x[i]) ** 2, axis=1)
-            left = left[dist2 > radius2[i]]
-        return np.array(picks, dtype=np.int64)
+        round (each farther than sqrt(radius2) of every earlier pick from it; compiled: `greedy_cover`)."""
+        return greedy_cover(np.ascontiguousarray(x, float), np.ascontiguousarray(radius2, float))
 
     _NO_RECORDS = {"parent": np.zeros(0, np.int64), "measured": np.zeros(0), "strain": np.zeros((0, 6)),
                    "stress": np.zeros((0, 6)), "energy": np.zeros(0), "tangent": np.zeros((0, 6, 6)),
@@ -426,7 +431,11 @@ class SampleLaw:
         idx = sel[loc]
         todo = np.zeros(self.n_elements, dtype=bool)
         todo[idx] = True
-        out = self._relax(d, todo, self._exact_start(d, np.sort(idx)) if self.exact_start and store else None)
+        k_lat = start = None
+        if self.exact_tangents and store:  # the state's tangent (frame of its lattice) and its sample's start
+            k_lat, u = self._lattice_tangents(d, idx)
+            start = self._start_from_shift(u[np.argsort(idx)]) if self.exact_start else None
+        out = self._relax(d, todo, start)
         sig = out.stress_GPa[idx] * GPA_PA
         self.last_stress[idx] = sig
         pending[loc] = False
@@ -438,18 +447,18 @@ class SampleLaw:
         keep = out.converged[idx] & ~broken
         if not store or not keep.any():
             return self._NO_RECORDS
-        pu = p[loc]
-        s_new = mandel(pu @ self._relaxed_pk2(d, sig, idx) @ np.transpose(pu, (0, 2, 1)))
+        # the relaxed lattice-frame S' in the canonical frame P (and the 2-atom tangent taken there: P K Pᵀ, m3̄m)
+        s_new, k_canon = np.empty((len(idx), 6)), np.empty((len(idx), 6, 6))
+        canonical_states(np.ascontiguousarray(d[idx]), np.ascontiguousarray(self.batch.rotations[idx]),
+                         np.ascontiguousarray(p[loc]), np.ascontiguousarray(sig),
+                         k_lat if k_lat is not None else np.zeros((len(idx), 6, 6)), s_new, k_canon)
         miss = s_new - pred
         h2 = np.einsum("ea,ea->e", dx, dx)
         moved = keep & (h2 > 0)
         measured = np.zeros(len(idx))
         measured[moved] = np.linalg.norm(miss[moved], axis=1) / h2[moved]
-        if self.exact_tangents:  # the 2-atom cell's relaxed tangent at the new state's (canonical) strain
-            from msdem.nonlinear import relaxed_tangent_mandel
-
-            tangent = np.zeros((len(idx), 6, 6))
-            tangent[keep] = relaxed_tangent_mandel(self.batch.params, self.batch.a_A, x[loc][keep])[0]
+        if self.exact_tangents:  # the 2-atom cell's relaxed tangent
+            tangent = k_canon
         else:  # the parent's, corrected along the step (Broyden): exact along Δx only
             tangent = self.db.tangent[parent].copy()
             upd = np.zeros_like(miss)

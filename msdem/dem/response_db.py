@@ -25,10 +25,12 @@ tangent K_i (6×6, dS'/dE') and a curvature a_i (Pa): the prediction at x from a
 last source while its estimate holds, else the nearest: `SampleLaw._stress_shared`),
 s ≈ s_i + K_i·(x − x_i), is trusted while its estimated error a_i·|x − x_i|² is at most `tol` times
 the element's stress. Every tangent is exact: the relaxed tangent of the 2-atom primitive cell at the
-state's strain (msdem.nonlinear.relaxed_tangent_mandel, sublattice shift relaxed by Newton steps; 0.5 ms
-a state), which on the homogeneous branch is the tangent of the n-cell sample relaxed there (held to the
-8-atom samples' own differences to 1e-9 by tests/dem/test_shared_coupling.py). State 0's is the relaxed
-cubic C. (The earlier rule, the parent's tangent corrected by the secant (Broyden) update of the
+element's own lattice-frame strain (msdem.nonlinear.relaxed_tangent_mandel: sublattice shift relaxed by BFGS
+steps, then 18 cell evaluations; about 25 evaluations of half the cell's bonds, 60–100 µs a state on this
+machine), taken to the canonical frame by m3̄m (`canonical_states`: R·K·Rᵀ), which on the homogeneous branch
+is the tangent of the n-cell sample relaxed there (held to the 8-atom samples' own differences to 1e-9, and
+every stored state to the cell at its canonical strain, by tests/dem/test_shared_coupling.py). State 0's is
+the relaxed cubic C. (The earlier rule, the parent's tangent corrected by the secant (Broyden) update of the
 parent-to-child step, was exact along that step only: where an element's path turned, its prediction
 errors reached 8–21 × tol; thermal samples, whose tangent is not the 0 K cell's, still use it.) The
 curvature is measured at every relaxation that the estimate asked for: a = |s_exact − s_pred|/|Δx|²
@@ -36,8 +38,8 @@ of the parent's rejected prediction, which raises the parent's a (a running maxi
 `SampleLaw.SHARED_CURVATURE_DECAY`) and the child inherits it; before the first measurement a_0 is
 KAPPA0 × the largest eigenvalue of C (`msdem.dem.coupling.SampleLaw.KAPPA0`).
 A state's sample relaxation (0 K, no perturbations) starts at the 2-atom cell's relaxed state of its
-strain (`SampleLaw._exact_start`): FIRE confirms it on the n-cell sample's own forces, usually in no
-step, where a start from the element's stale state took some thirty.
+strain (the same call as its tangent, `SampleLaw._lattice_tangents`): FIRE confirms it on the n-cell
+sample's own forces, usually in no step, where a start from the element's stale state took some thirty.
 """
 
 from __future__ import annotations
@@ -219,6 +221,30 @@ def nearest_brute(x, strain, j_out):
         j_out[r] = arg
 
 
+@nb.njit(cache=True)
+def greedy_cover(x, radius2):
+    """Greedy cover of strains x (k, 6), in their order: the indices of the picks, each farther than
+    sqrt(radius2[i]) from every strain left to an earlier pick i (those it covers)."""
+    k = x.shape[0]
+    left = np.ones(k, dtype=np.bool_)
+    picks = np.empty(k, dtype=np.int64)
+    n = 0
+    for i in range(k):
+        if not left[i]:
+            continue
+        picks[n] = i
+        n += 1
+        for r in range(i + 1, k):
+            if left[r]:
+                v = 0.0
+                for a in range(6):
+                    t = x[r, a] - x[i, a]
+                    v += t * t
+                if v <= radius2[i]:
+                    left[r] = False
+    return picks[:n]
+
+
 @nb.njit(cache=True, inline="always")
 def _predict_one(x, i, strain, stress, energy, tangent, curvature, tol, pred, dx):
     """The first-order prediction s_i + K_i·Δx of state i at x (6,) into pred and Δx into dx; returns its
@@ -299,6 +325,73 @@ def cauchy(d, q, p, s_c, out):
     stresses s_c (Mandel) into out (E, 3, 3)."""
     for e in range(d.shape[0]):
         _cauchy_one(d[e], q[e], p[e], s_c[e], out[e])
+
+
+_MI = np.array([0, 1, 2, 1, 0, 0])  # Mandel component I: tensor entry (_MI[I], _MJ[I])
+_MJ = np.array([0, 1, 2, 2, 2, 1])
+
+
+@nb.njit(cache=True)
+def canonical_states(d, q, p, sigma, k_lat, s_out, k_out):
+    """Per relaxed element e: its lattice-frame second Piola–Kirchhoff stress S' = J·Qᵀ·D⁻¹·σ·D⁻ᵀ·Q in its
+    canonical frame, Mandel of P·S'·Pᵀ, into s_out (E, 6), and a lattice-frame Mandel tangent k_lat (E, 6, 6)
+    taken to that frame, R·K·Rᵀ with mandel(P·T·Pᵀ) = R·mandel(T), into k_out (E, 6, 6)."""
+    dinv = np.empty((3, 3))
+    a_ = np.empty((3, 3))
+    s = np.empty((3, 3))
+    r = np.empty((6, 6))
+    t = np.empty((6, 6))
+    for e in range(d.shape[0]):
+        de = d[e]
+        jac = (de[0, 0] * (de[1, 1] * de[2, 2] - de[1, 2] * de[2, 1])
+               - de[0, 1] * (de[1, 0] * de[2, 2] - de[1, 2] * de[2, 0])
+               + de[0, 2] * (de[1, 0] * de[2, 1] - de[1, 1] * de[2, 0]))
+        dinv[0, 0] = (de[1, 1] * de[2, 2] - de[1, 2] * de[2, 1]) / jac
+        dinv[0, 1] = (de[0, 2] * de[2, 1] - de[0, 1] * de[2, 2]) / jac
+        dinv[0, 2] = (de[0, 1] * de[1, 2] - de[0, 2] * de[1, 1]) / jac
+        dinv[1, 0] = (de[1, 2] * de[2, 0] - de[1, 0] * de[2, 2]) / jac
+        dinv[1, 1] = (de[0, 0] * de[2, 2] - de[0, 2] * de[2, 0]) / jac
+        dinv[1, 2] = (de[0, 2] * de[1, 0] - de[0, 0] * de[1, 2]) / jac
+        dinv[2, 0] = (de[1, 0] * de[2, 1] - de[1, 1] * de[2, 0]) / jac
+        dinv[2, 1] = (de[0, 1] * de[2, 0] - de[0, 0] * de[2, 1]) / jac
+        dinv[2, 2] = (de[0, 0] * de[1, 1] - de[0, 1] * de[1, 0]) / jac
+        for i in range(3):  # A = P Qᵀ D⁻¹: S_c = J A σ Aᵀ
+            for j in range(3):
+                v = 0.0
+                for k in range(3):
+                    for m in range(3):
+                        v += p[e, i, k] * q[e, m, k] * dinv[m, j]
+                a_[i, j] = v
+        for i in range(3):
+            for j in range(3):
+                v = 0.0
+                for k in range(3):
+                    for m in range(3):
+                        v += a_[i, k] * sigma[e, k, m] * a_[j, m]
+                s[i, j] = jac * v
+        for c in range(6):
+            s_out[e, c] = s[_MI[c], _MJ[c]] * (1.0 if c < 3 else _R2)
+        for c in range(6):  # R[c, g] = w_c / w_g Σ over the entries (k, l) of component g of P[a_c, k] P[b_c, l]
+            for g in range(6):
+                k, m = _MI[g], _MJ[g]
+                v = p[e, _MI[c], k] * p[e, _MJ[c], m]
+                if g >= 3:
+                    v += p[e, _MI[c], m] * p[e, _MJ[c], k]
+                wc = 1.0 if c < 3 else _R2
+                wg = 1.0 if g < 3 else _R2
+                r[c, g] = v * wc / wg
+        for c in range(6):
+            for g in range(6):
+                v = 0.0
+                for h in range(6):
+                    v += r[c, h] * k_lat[e, h, g]
+                t[c, g] = v
+        for c in range(6):
+            for g in range(6):
+                v = 0.0
+                for h in range(6):
+                    v += t[c, h] * r[g, h]
+                k_out[e, c, g] = v
 
 
 @nb.njit(cache=True, inline="always")

@@ -64,7 +64,12 @@ def compile_scene_kernels(config: dict) -> dict:
         law._exact_start(np.tile(np.eye(3) + 1e-3 * np.diag([1.0, 0.0, 0.0]), (6, 1, 1)), np.arange(6))
         from msdem.nonlinear import relaxed_tangent_mandel
 
-        relaxed_tangent_mandel(PAPER_TABLE2, COMPILE_A0_A, np.zeros((1, 6)))
+        relaxed_tangent_mandel(PAPER_TABLE2, COMPILE_A0_A, np.zeros((1, 6)), shift=True, evals=True)
+        from msdem.dem.response_db import canonical_states, greedy_cover
+
+        eye = np.eye(3)[None]
+        canonical_states(eye, eye, eye, np.zeros((1, 3, 3)), np.zeros((1, 6, 6)), np.empty((1, 6)), np.empty((1, 6, 6)))
+        greedy_cover(np.zeros((2, 6)), np.ones(2))
         compiled.append("shared")
     if thermal:  # the thermal samples' MD kernels (msdem/sample/thermal.py): one short 64-atom window
         from msdem.crystal import diamond_fractional

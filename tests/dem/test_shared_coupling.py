@@ -390,6 +390,52 @@ def test_stored_tangents_are_the_samples_exact_tangents():
     assert k0[3, 3] == pytest.approx(2 * CUBIC_GPA[2], rel=1e-8)  # Mandel: 2 C44
 
 
+def test_stored_states_are_the_cell_at_their_canonical_strain():
+    """Every stored state of a shared run on random grains (its tangent computed at the element's own lattice-frame
+    strain and taken to the canonical frame, R·K·Rᵀ, by `canonical_states`, its stress the 8-atom sample's S' taken
+    there) is the 2-atom cell's relaxed S and tangent at the state's canonical strain, to 1e-8 relative: the m3̄m
+    map of the tangent is right. A tangent left in the lattice frame misses by O(1)."""
+    from msdem.nonlinear import relaxed_tangent_mandel
+
+    law, _ = _run("shared", _turning_path(), n=8, tol=3e-3)
+    db = law.db
+    assert db.n > 20
+    k, s = relaxed_tangent_mandel(PAPER_TABLE2, A0_A, db.strain[1:db.n])
+    scale_k = np.max(np.abs(k), axis=(1, 2))[:, None, None]
+    assert np.max(np.abs(db.tangent[1:db.n] - k) / scale_k) < 1e-8
+    assert np.max(np.abs(db.stress[1:db.n] - s) / np.max(np.abs(s), axis=1)[:, None]) < 1e-8
+    strain_lat = mandel(lattice_green_lagrange(np.broadcast_to(_turning_path()[-1][1], (8, 3, 3)),
+                                               law.batch.rotations))
+    k_lat = relaxed_tangent_mandel(PAPER_TABLE2, A0_A, strain_lat)[0]
+    k_can = relaxed_tangent_mandel(PAPER_TABLE2, A0_A, mandel(canonical_frame(from_mandel(strain_lat))[1]))[0]
+    assert np.max(np.abs(k_lat - k_can)) > 0.1 * np.max(np.abs(k_can))
+
+
+def test_compiled_canonical_states_match_the_tensor_rotation():
+    """`canonical_states` (compiled) is mandel(P·J·Qᵀ·D⁻¹·σ·D⁻ᵀ·Q·Pᵀ) and the fourth-order rotation of K by P
+    (C'_ijkl = P_ia P_jb P_kc P_ld C_abcd), for random D, Q, σ, K and the canonical P of random strains."""
+    from msdem.dem.response_db import canonical_states
+    from msdem.elasticity import mandel_stiffness, stiffness_from_mandel
+
+    rng = np.random.default_rng(5)
+    n = 50
+    d = np.eye(3) + 0.05 * rng.normal(size=(n, 3, 3))
+    q = random_rotations(n, 2)
+    sig = rng.normal(size=(n, 3, 3))
+    sig = sig + np.transpose(sig, (0, 2, 1))
+    k = rng.normal(size=(n, 6, 6))
+    k = k + np.transpose(k, (0, 2, 1))
+    p, _ = canonical_frame(lattice_green_lagrange(d, q))
+    assert len({tuple(np.rint(m).ravel()) for m in p}) > 5  # several of m3̄m's operations
+    s_out, k_out = np.empty((n, 6)), np.empty((n, 6, 6))
+    canonical_states(d, q, p, sig, k, s_out, k_out)
+    dinv = np.linalg.inv(d)
+    pk2 = np.linalg.det(d)[:, None, None] * np.transpose(q, (0, 2, 1)) @ dinv @ sig @ np.transpose(dinv, (0, 2, 1)) @ q
+    assert np.max(np.abs(s_out - mandel(p @ pk2 @ np.transpose(p, (0, 2, 1))))) < 1e-13
+    expect = mandel_stiffness(np.einsum("sia,sjb,skc,sld,sabcd->sijkl", p, p, p, p, stiffness_from_mandel(k)))
+    assert np.max(np.abs(k_out - expect)) < 1e-13
+
+
 def _turning_path():
     """5 % stretch along x in 40 steps, then at that stretch a lateral contraction to 1.5 % in 40 more, as
     `_path`'s (t, D, U) triples."""
