@@ -43,6 +43,10 @@ PIPELINE = "full fmax=1e-4"
 LINEAR = "linear"
 
 
+CHEAP_TRIES = 5
+"""Runs of each cheap setting (the floor, the shared modes) per scene; the fastest is kept."""
+
+
 def settings(fmax_ref: float, sweep: bool):
     """The reference (`full`, n = 1, tight tolerance fmax_ref) first, then the modes (and knobs)."""
     base = {"cells": 1, "fmax": fmax_ref, "dt": 0.5}
@@ -409,9 +413,11 @@ def main():
     for scene, sc in scene_defs.items():  # scene by scene: a scene's modes and its floor close in time
         for row in rows:
             res = run_scene(params, cubic, a0, theory, sc, row["settings"])
-            if row["name"] == LINEAR or row["settings"]["mode"] == "shared":  # cheap: the fastest of 3 runs, the
-                # floor and the shared modes alike (on shared cores a single short run catches a random load)
-                tries = [res] + [run_scene(params, cubic, a0, theory, sc, row["settings"]) for _ in range(2)]
+            if row["name"] == LINEAR or row["settings"]["mode"] == "shared":  # cheap: the fastest of CHEAP_TRIES
+                # runs, the floor and the shared modes alike (on shared cores a short run catches a random load:
+                # this machine's floor alone spread 2x between runs of the same tree)
+                tries = [res] + [run_scene(params, cubic, a0, theory, sc, row["settings"])
+                                 for _ in range(CHEAP_TRIES - 1)]
                 res = min(tries, key=lambda t: t["run_s"])
                 res["run_s_tries"] = [t["run_s"] for t in tries]
             row["scenes"][scene] = res

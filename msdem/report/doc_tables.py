@@ -246,8 +246,12 @@ def table_time_vs_error(src: dict) -> str:
         drive = f"{sc['amplitude']['velocity_m_s']:g}" if "velocity_m_s" in sc["amplitude"] else "–"
         rows.append(f"| `{name}` | {sc['kind']} | {sc['amplitude']['strain']:.2g} | {drive} | "
                     f"{'yes' if sc['finite'] else 'no'} | {res['wall_s']:.1f} | {res['relaxations']} |")
+    floor_rows = [m for m in b["modes"] if m["name"] == "linear"]
+    tries = {len(s.get("run_s_tries", [0])) for m in floor_rows for s in m["scenes"].values()}
+    tries_text = " or ".join(str(t) for t in sorted(tries)) or "1"
     rows += ["", *_time_vs_error_modes(b), "", "Wall time per element-step over the linear-law floor, per "
-             "finite-strain scene (the floor: the fastest of three runs of the same mesh with the linear law):", "",
+             f"finite-strain scene (the floor: the fastest of {tries_text} runs of the same mesh with the linear law):",
+             "",
              *_time_vs_error_floor(b)]
     huge = _time_vs_error_huge(b)
     if not huge and "time_vs_error_huge" in src:
