@@ -47,3 +47,9 @@ score:
   B_prime: {scale: 0.42, weight: 1.0}
   sign_tolerance_GPa: 60.0
   curves: {directions: ["100", "111"], max_strain: 0.08, scale_GPa: 0.32, weight: 1.0}
+# goals: issue 29's judged bounds on the selected set, which the report checks along the trade-off front
+# (where the Tersoff form cannot hold them all exactly, the front shows the price): beta_100 in the range,
+# the six constants' RMS deviation from experiment at most rms_GPa (each with experiment's sign or within
+# sign_tolerance_GPa of it), the polytype, surface and vacancy score at most polytype_score (the set
+# selected before issue 29 scored 0.312)
+goals: {beta_100: [1.5, 2.5], rms_GPa: 100.0, polytype_score: 0.312}

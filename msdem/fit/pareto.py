@@ -29,6 +29,7 @@ import time
 import numpy as np
 
 from msdem.fit.loss import PROPERTY_KEYS7, RESIDUAL_KEYS
+from msdem.nonlinear import beta_100
 
 log = logging.getLogger(__name__)
 
@@ -119,6 +120,8 @@ def hold_a0(loss, cons, u, tol: float = 1e-12, max_iter: int = 20):
 
 def _point(loss, cons, heldout, w, u, h, calc, state, **extra) -> dict:
     rep = loss.report(u)
+    if "C111" in calc:  # β₁₀₀ of the point: its own C11 (the targets' property at a*) and its relaxed C111
+        extra["beta_100"] = beta_100(rep["properties"]["C11"], float(calc["C111"]))
     return {"weight": float(w), "target_rms_rel": rep["rms_rel_error"], "H": float(h),
             "heldout_score": heldout.score(calc), "polytype_score": heldout.polytype_score(calc),
             "calc": {k: float(v) for k, v in calc.items()},

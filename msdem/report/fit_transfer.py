@@ -61,7 +61,62 @@ def fit_transfer_section(fit: dict, outdir, pareto: dict | None = None) -> str:
     ln += nonlinear_lines(fit, comp)
     if front:
         ln += pareto_lines(pareto, comp)
+        ln += front_goal_lines(front, _nonlinear_reference(fit))
     return "\n".join(ln) + "\n"
+
+
+def _nonlinear_reference(fit: dict) -> dict | None:
+    """The fit's nonlinear reference (`load_nonlinear_reference` of fit.manifold.nonlinear_reference), or None."""
+    from msdem.nonlinear import load_nonlinear_reference
+
+    path = ((fit.get("manifold") or {}).get("settings") or {}).get("nonlinear_reference")
+    return load_nonlinear_reference(path) if path else None
+
+
+def front_goal_lines(front: list[dict], ref: dict | None) -> list[str]:
+    """Issue 29's goals (the nonlinear reference's `goals`) along the trade-off front: per point β₁₀₀, C144, the
+    six constants' RMS deviation from experiment and their signs, and the polytype score; then, per goal, the
+    points that meet it and whether one meets them all (the price of the goals in target error)."""
+    from msdem.nonlinear import TOEC_KEYS, nonlinear_verdict
+
+    goals = ((ref or {}).get("experiment") or {}).get("goals")
+    if not goals or not front or "beta_100" not in front[0] or "C111" not in front[0]["calc"]:
+        return []
+    e = ref["experiment"]["constants_GPa"]
+    lo, hi = goals["beta_100"]
+    rows, meets = [], {"beta": [], "rms": [], "signs": [], "poly": []}
+    for i, p in enumerate(front):
+        c = p["calc"]
+        rms = float(np.sqrt(np.mean([(c[k] - e[k]) ** 2 for k in TOEC_KEYS])))
+        signs = not [r for r in nonlinear_verdict({**c, "beta_100": p["beta_100"]}, ref) if not r.startswith("beta")]
+        ok = {"beta": lo <= p["beta_100"] <= hi, "rms": rms <= goals["rms_GPa"], "signs": signs,
+              "poly": p["polytype_score"] <= goals["polytype_score"]}
+        for k, v in ok.items():
+            if v:
+                meets[k].append(i)
+        rows.append(f"| front {i} | {100 * p['target_rms_rel']:.3g} | {p['beta_100']:.2f} | {c['C144']:.0f} | "
+                    f"{rms:.0f} | {'yes' if signs else 'no'} | {p['polytype_score']:.3f} | "
+                    + ("all" if all(ok.values()) else ", ".join(k for k, v in ok.items() if not v) + " missed") + " |")
+    names = {"beta": f"β₁₀₀ in [{lo:g}, {hi:g}]", "rms": f"RMS from experiment <= {goals['rms_GPa']:g} GPa",
+             "signs": f"experiment's signs (within {ref['sign_tolerance_GPa']:g} GPa)",
+             "poly": f"polytype score <= {goals['polytype_score']:g}"}
+    ln = ["", "#### Issue 29's goals along the front", "",
+          "The goals of the nonlinear reference (" + "; ".join(names.values()) + ") at each front point (β₁₀₀ from "
+          "the point's own C11 and relaxed C111):", "",
+          "| point | target RMS (%) | β₁₀₀ | C144 | RMS vs exp. (GPa) | signs | polytype score | goals |",
+          "|---|---|---|---|---|---|---|---|", *rows, ""]
+    for k, idx in meets.items():
+        if idx:
+            ln.append(f"- {names[k]}: front points {', '.join(map(str, idx))} (from target RMS "
+                      f"{100 * front[idx[0]]['target_rms_rel']:.3g} %)")
+        else:
+            ln.append(f"- {names[k]}: no front point (up to target RMS {100 * front[-1]['target_rms_rel']:.3g} %)")
+    together = [i for i in range(len(front)) if all(i in v for v in meets.values())]
+    ln.append(f"- all together: front point {together[0]}, at target RMS {100 * front[together[0]]['target_rms_rel']:.3g} %"
+              if together else "- all together: **no front point** holds every goal at once: the Tersoff form with "
+              "these entries cannot meet them together along this front; the goal is then what the front reaches "
+              "(the rows above)")
+    return ln
 
 
 def nonlinear_lines(fit: dict, comp: dict) -> list[str]:

@@ -65,3 +65,24 @@ def test_nonlinear_table_against_experiment(tmp_path):
                         "experiment in sign (DFT -56, experiment -64 GPa; more than 60 GPa from each) |"), row
     assert "| 5.21 | -1.32 | 373 |" in row  # B′, β₁₀₀, RMS deviation from experiment (GPa)
     assert "Third-order elasticity" not in fit_transfer_section({"heldout_comparison": comp}, tmp_path)
+
+
+def test_goals_along_the_front():
+    """Issue 29's goals (the nonlinear reference's `goals`) at each front point: a point with experiment's constants,
+    β₁₀₀ 1.98 and polytype score 0.30 meets them all and is named; with β₁₀₀ 2.8 (too steep) and 0.5 no point does,
+    and the section says so plainly."""
+    from msdem.nonlinear import load_nonlinear_reference
+    from msdem.report.fit_transfer import front_goal_lines
+
+    ref = load_nonlinear_reference("config/reference/silicon_nonlinear_experiment.yaml")
+    exp = {"C111": -825, "C112": -451, "C123": -64, "C144": 12, "C155": -310, "C456": -64, "B_prime": 4.2}
+    off = {**exp, "C111": -971, "C144": -47}
+    front = [{"target_rms_rel": 0.0, "beta_100": 2.81, "polytype_score": 0.499, "calc": off},
+             {"target_rms_rel": 0.05, "beta_100": 1.98, "polytype_score": 0.30, "calc": exp}]
+    text = "\n".join(front_goal_lines(front, ref))
+    assert "| front 0 | 0 | 2.81 | -47 | 64 | yes | 0.499 | beta, poly missed |" in text
+    assert "| front 1 | 5 | 1.98 | 12 | 0 | yes | 0.300 | all |" in text
+    assert "- all together: front point 1, at target RMS 5 %" in text
+    text = "\n".join(front_goal_lines(front[:1], ref))
+    assert "β₁₀₀ in [1.5, 2.5]: no front point" in text and "**no front point** holds every goal" in text
+    assert front_goal_lines([{k: v for k, v in front[0].items() if k != "beta_100"}], ref) == []  # a front before β
