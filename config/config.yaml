@@ -6,11 +6,11 @@ targets:
 threads: 2
 fit:
   # random L-BFGS-B starts (seeded): start i does not depend on the total, and the walk starts from the
-  # first two distinct exact fits (starts 0 and 3 with the default m = 1; 18 and 24 with m = 3), so 40
-  # starts give a 200-start run's walked candidates and best.tersoff (measured bit for bit with m = 3:
-  # docs/physics.md "Number of starts"; reference_run.yaml: 200). fit.fixed.m: 1 is the schema's default
-  # (third-order elasticity, issue 29: config/README.md)
-  starts: 40
+  # first two distinct exact fits (starts 0 and 3 with the default m = 1; 18 and 24 with m = 3, which needs
+  # 25 or more), so 20 starts give the 40-start run's walked candidates, and so its best.tersoff (measured
+  # byte for byte: docs/physics.md "Number of starts"; reference_run.yaml: 200), with 2430 loss evaluations
+  # instead of 5535. fit.fixed.m: 1 is the schema's default (third-order elasticity, issue 29: config/README.md)
+  starts: 20
   seed: 0
   keep: 10           # k best distinct candidates handed to the stability screen
   workers: 2
