@@ -38,6 +38,7 @@ SOURCES: dict[str, str] = {
     "time_vs_error_big": "docs/data/time_vs_error_big.json",  # issue 34: the pipeline's meshes (--big)
     "time_vs_error_selected": "docs/data/time_vs_error_selected.json",  # issue 34: the selected set
     "time_vs_error_si_tersoff": "docs/data/time_vs_error_si_tersoff.json",  # issue 34: LAMMPS's Si.tersoff
+    "time_vs_error_repeat": "docs/data/time_vs_error_repeat.json",  # the small meshes again, minutes apart: the spread
     "default_vs_reference": "docs/data/default_vs_reference.json",
     "slurm_local": "docs/data/slurm_local.json",  # written by tests/cluster/slurm_local.sh
     "scaling_halo": "docs/data/scaling_halo.json",  # benchmarks/scaling.py --halo-only
