@@ -340,7 +340,6 @@ def canonical_states(d, q, p, sigma, k_lat, s_out, k_out):
     a_ = np.empty((3, 3))
     s = np.empty((3, 3))
     r = np.empty((6, 6))
-    t = np.empty((6, 6))
     for e in range(d.shape[0]):
         de = d[e]
         jac = (de[0, 0] * (de[1, 1] * de[2, 2] - de[1, 2] * de[2, 1])
@@ -380,18 +379,7 @@ def canonical_states(d, q, p, sigma, k_lat, s_out, k_out):
                 wc = 1.0 if c < 3 else _R2
                 wg = 1.0 if g < 3 else _R2
                 r[c, g] = v * wc / wg
-        for c in range(6):
-            for g in range(6):
-                v = 0.0
-                for h in range(6):
-                    v += r[c, h] * k_lat[e, h, g]
-                t[c, g] = v
-        for c in range(6):
-            for g in range(6):
-                v = 0.0
-                for h in range(6):
-                    v += t[c, h] * r[g, h]
-                k_out[e, c, g] = v
+        k_out[e] = r @ np.ascontiguousarray(k_lat[e]) @ r.T
 
 
 @nb.njit(cache=True, inline="always")
