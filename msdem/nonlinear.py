@@ -530,11 +530,15 @@ def load_dft_record(path) -> dict:
 def _record_curve(c: dict) -> dict:
     """One uniaxial curve of a DFT record: the main mesh's strains and σ_nn, and per check strain its k
     uncertainty, |the finer mesh's change| where the record has that strain on the finer mesh, else |the coarser
-    mesh's change| (the error of the coarser mesh, an upper estimate of the main mesh's)."""
+    mesh's change| (the error of the coarser mesh, an upper estimate of the main mesh's); strains the record marks
+    `asymmetric_strains` (their stress breaks the strained crystal's symmetry: msdem.targets.nonlinear_dft) are left
+    out and named."""
     unc = {float(e): abs(float(v)) for e, v in c.get("k_change_GPa", {}).items()}
     unc.update({float(e): abs(float(v)) for e, v in c.get("k_change_fine_GPa", {}).items()})
-    return {"strain": [float(e) for e in c["main"]["strain"]], "sigma_nn_GPa": [float(x) for x in c["main"]["sigma_nn_GPa"]],
-            "k_uncertainty_GPa": unc}
+    bad = {float(e) for e in c.get("asymmetric_strains", [])}  # broken-symmetry SCFs: not scored
+    pts = [(float(e), float(x)) for e, x in zip(c["main"]["strain"], c["main"]["sigma_nn_GPa"]) if float(e) not in bad]
+    return {"strain": [e for e, _ in pts], "sigma_nn_GPa": [x for _, x in pts], "k_uncertainty_GPa": unc,
+            "asymmetric_strains": sorted(bad)}
 
 
 def dft_record_path(path, data: dict | None = None):

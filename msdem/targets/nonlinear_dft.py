@@ -388,6 +388,8 @@ def uniaxial_curve(point, a_A: float, direction: str, strains, *, gamma_A: float
                 sig[i, j] = c[0] + c[1] * x + c[2] * x * x
         done[eps] = t_star
         rows[eps] = (sig, t_star * line, 3 * (attempt + 1))
+    ops = _axis_symmetry(n)
+    out["symmetry_spread_GPa"] = []
     for eps in strains:
         sig, u, npts = rows[eps]
         out["strain"].append(float(eps))
@@ -395,7 +397,30 @@ def uniaxial_curve(point, a_A: float, direction: str, strains, *, gamma_A: float
         out["sigma_cauchy_GPa"].append(sig.tolist())
         out["u_A"].append(np.asarray(u).tolist())
         out["n_points"].append(npts)
+        out["symmetry_spread_GPa"].append(float(max(np.max(np.abs(p @ sig @ p.T - sig)) for p in ops)))
     return out
+
+
+SYMMETRY_TOL_GPA = 0.01
+"""Largest |σ − P·σ·Pᵀ| (GPa) a curve point may keep under the strained crystal's symmetry (`_axis_symmetry`);
+the symmetric points of the record agree to the 4 printed decimals, a broken-symmetry SCF (seen at [111] −5 %)
+by 0.3 GPa."""
+
+
+def _axis_symmetry(n) -> list[np.ndarray]:
+    """The cube's signed permutations P with P·n = n: the strained crystal keeps them (its sublattice shift
+    lies along n for [111], along z for [110]), so its stress does too, σ = P·σ·Pᵀ: a converged SCF that breaks
+    one shows as the curve's `symmetry_spread_GPa`."""
+    import itertools
+
+    ops = []
+    for perm in itertools.permutations(range(3)):
+        for signs in itertools.product((1.0, -1.0), repeat=3):
+            p = np.zeros((3, 3))
+            p[np.arange(3), perm] = signs
+            if np.allclose(p @ n, n):
+                ops.append(p)
+    return ops
 
 
 def validate_time_reversal(runner, a_A: float, *, strain: float) -> dict:
@@ -655,6 +680,12 @@ def _curve_parts(rec, main, check, fine, a_star, n_k, parts, strains, check_stra
         dk = change(dict(zip(c_main["strain"], c_main["sigma_nn_GPa"])), c_chk, 1.0)
         rec[f"uniaxial_{d}"] = {"main": c_main, "check": c_chk, "k_change_GPa": dk}
         rec[f"k_ok_uniaxial_{d}"] = bool(all(abs(v) <= k_tol_curve_GPa for v in dk.values()))
+        spread = dict(zip(c_main["strain"], c_main["symmetry_spread_GPa"]))
+        rec[f"uniaxial_{d}"]["asymmetric_strains"] = [e for e, v in spread.items() if v > SYMMETRY_TOL_GPA]
+        if rec[f"uniaxial_{d}"]["asymmetric_strains"]:
+            log.warning("uniaxial %s: the stress breaks the strained crystal's symmetry by more than %g GPa at %s "
+                        "(an SCF converged to a broken-symmetry state): those strains are not scored", d,
+                        SYMMETRY_TOL_GPA, rec[f"uniaxial_{d}"]["asymmetric_strains"])
         save(f"uniaxial_{d}")
     for d in todo if fine is not None else ():
         c_main = rec[f"uniaxial_{d}"]["main"]

@@ -121,6 +121,31 @@ def test_uniaxial_curves_match_the_exact_relaxed_tersoff_curve(direction):
         assert np.max(np.abs(unrelaxed - exact)) > 0.2
 
 
+def test_a_broken_symmetry_point_is_named_and_not_scored(tmp_path):
+    """The Tersoff model's [111] curve keeps the strained crystal's symmetry (σ = P·σ·Pᵀ for the cube operations
+    that fix n: spread at rounding); a point whose SCF broke it (σ_yy moved by 0.3 GPa, as a second-order SCF did at
+    [111] −5 %) is named by the record (`asymmetric_strains`) and left out of the scored curve (`_record_curve`)."""
+    from msdem.nonlinear import _record_curve
+
+    class Broken(TersoffPoint):
+        def __call__(self, a_A, f, u_A, label):
+            out = super().__call__(a_A, f, u_A, label)
+            if "eps=-0.0500" in label:
+                out["stress_GPa"] = out["stress_GPa"] + np.diag([0.0, 0.3, 0.0])
+            return out
+
+    strains = [-0.05, 0.05]
+    for point, bad in ((TersoffPoint(), []), (Broken(), [-0.05])):
+        res = nd.third_order_constants(point, point.a0, steps=[0.01, 0.02], shift_A=0.02)
+        curve = nd.uniaxial_curve(point, point.a0, "111", strains, gamma_A=res["gamma_A"], shift_A=0.02)
+        spread = dict(zip(curve["strain"], curve["symmetry_spread_GPa"]))
+        assert spread[0.05] < 1e-9 and (spread[-0.05] > 0.2) == bool(bad)
+        rec = {"main": curve, "asymmetric_strains": [e for e, v in spread.items() if v > nd.SYMMETRY_TOL_GPA]}
+        assert rec["asymmetric_strains"] == bad
+        scored = _record_curve(rec)
+        assert scored["strain"] == [e for e in strains if e not in bad] and scored["asymmetric_strains"] == bad
+
+
 def _run(tmp_path, k_error, parts=("toec", "eos", "100"), fine_n_k=None):
     def runner(setting, n_k, cache_dir, conv_tol_grad):
         return TersoffPoint(n_k=n_k, k_error=k_error)
