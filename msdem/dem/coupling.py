@@ -313,12 +313,8 @@ class SampleLaw:
 
     def _exact_start(self, d, idx) -> np.ndarray:
         """Fractional positions (k, N, 3) of samples idx (ascending) at the relaxed homogeneous state of their
-        lattice-frame strain (`_start_from_shift` of the 2-atom cell's relaxed u)."""
-        from msdem.nonlinear import relaxed_tangent_mandel
-
-        strain = lattice_green_lagrange(d[idx], self.batch.rotations[idx])
-        u = relaxed_tangent_mandel(self.batch.params, self.batch.a_A, mandel(strain), tangent=False, shift=True)[2]
-        return self._start_from_shift(u)
+        lattice-frame strain (`_start_from_shift` of the 2-atom cell's relaxed u, `_lattice_tangents`)."""
+        return self._start_from_shift(self._lattice_tangents(d, idx)[1])
 
     def _start_from_shift(self, u) -> np.ndarray:
         """Fractional positions (k, N, 3) of the ideal n-cell sample with its second sublattice shifted by the

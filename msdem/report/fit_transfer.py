@@ -77,18 +77,17 @@ def front_goal_lines(front: list[dict], ref: dict | None) -> list[str]:
     """Issue 29's goals (the nonlinear reference's `goals`) along the trade-off front: per point β₁₀₀, C144, the
     six constants' RMS deviation from experiment and their signs, and the polytype score; then, per goal, the
     points that meet it and whether one meets them all (the price of the goals in target error)."""
-    from msdem.nonlinear import TOEC_KEYS, nonlinear_verdict
+    from msdem.nonlinear import compare_with_experiment, nonlinear_verdict
 
     goals = ((ref or {}).get("experiment") or {}).get("goals")
     if not goals or not front or "beta_100" not in front[0] or "C111" not in front[0]["calc"]:
         return []
-    e = ref["experiment"]["constants_GPa"]
     lo, hi = goals["beta_100"]
     rows, meets = [], {"beta": [], "rms": [], "signs": [], "poly": []}
     for i, p in enumerate(front):
-        c = p["calc"]
-        rms = float(np.sqrt(np.mean([(c[k] - e[k]) ** 2 for k in TOEC_KEYS])))
-        signs = not [r for r in nonlinear_verdict({**c, "beta_100": p["beta_100"]}, ref) if not r.startswith("beta")]
+        c = {**p["calc"], "beta_100": p["beta_100"]}
+        rms = compare_with_experiment(c, ref["experiment"])["rms_GPa"]
+        signs = not [r for r in nonlinear_verdict(c, ref) if not r.startswith("beta")]
         ok = {"beta": lo <= p["beta_100"] <= hi, "rms": rms <= goals["rms_GPa"], "signs": signs,
               "poly": p["polytype_score"] <= goals["polytype_score"]}
         for k, v in ok.items():
@@ -122,13 +121,12 @@ def front_goal_lines(front: list[dict], ref: dict | None) -> list[str]:
 def nonlinear_lines(fit: dict, comp: dict) -> list[str]:
     """The relaxed third-order constants, B′ and β₁₀₀ of every set against experiment (the fit's
     nonlinear reference), with each set's RMS deviation and the screen's verdict on its nonlinearity."""
-    from msdem.nonlinear import TOEC_KEYS, load_nonlinear_reference, nonlinear_verdict
+    from msdem.nonlinear import TOEC_KEYS, nonlinear_verdict
 
-    path = ((fit.get("manifold") or {}).get("settings") or {}).get("nonlinear_reference")
     sets = {n: c["nonlinear"] for n, c in comp.items() if c.get("nonlinear")}
-    if not path or not sets:
+    ref = _nonlinear_reference(fit) if sets else None
+    if ref is None:
         return []
-    ref = load_nonlinear_reference(path)
     exp = ref["experiment"]
     dft = ref.get("dft")
     against = (f"Against experiment ({exp['source']}, {exp.get('temperature_K', '?')} K; adiabatic, Brugger) and DFT "
