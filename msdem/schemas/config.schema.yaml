@@ -239,7 +239,7 @@ properties:
     default: {}
     description: the Tersoff fit (eq. 13)
     properties:
-      starts: {type: integer, minimum: 1, default: 40, description: "random L-BFGS-B starts (seeded); start i does not depend on the total, and 40 give the 200-start run's walked candidates and best.tersoff bit for bit (docs/physics.md, Number of starts)"}
+      starts: {type: integer, minimum: 1, default: 20, description: "random L-BFGS-B starts (seeded); start i does not depend on the total, and with the default m = 1 (walks from starts 0 and 3) 20 give the 40-start run's walked candidates and best.tersoff byte for byte; m = 3 walks from starts 18 and 24, so needs 25 or more (docs/physics.md, Number of starts)"}
       seed: {type: integer, minimum: 0, default: 0, description: seed of the random starts}
       keep: {type: integer, minimum: 1, default: 10, description: k best distinct candidates kept (handed to the stability screen)}
       max_iter: {type: integer, minimum: 1, default: 200, description: L-BFGS-B iterations of the first stage}
