@@ -58,7 +58,7 @@ from msdem.io_utils import atomic_write_json
 from msdem.nonlinear import DIRECTIONS, TOEC_KEYS, stretch_of_strain, strain_tensor
 from msdem.targets.cells import geometry_key
 from msdem.targets.eos import fit_eos, parabola_minimum
-from msdem.targets.pyscf_dft import SCFCache, pyscf_cell, resolve_settings
+from msdem.targets.pyscf_dft import SCFCache, pyscf_cell
 from msdem.units import EV_PER_A3_TO_GPA
 
 log = logging.getLogger(__name__)
@@ -625,7 +625,6 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
         toec_record("toec_k_check")
         toec[n_k] = third_order_constants(main, a_star, steps=steps, shift_A=shift_A)
         toec_record("toec")
-        vals = toec[n_k]["values"]
         if getattr(main, "validates_time_reversal", False):  # the IBZ stress against the full-mesh kernel, 3³
             extra.append(runner(setting, 3, cache_dir, conv_tol_grad))
             rec["stress_validation"]["time_reversal_vs_full_mesh"] = validate_time_reversal(

@@ -117,7 +117,6 @@ def test_shared_reuses_states_across_orientations_and_images():
     """6 elements of 6 orientations Q_e deformed so that their lattice-frame strains are one strain and its
     m3̄m images (D_e = Q_e P_eᵀ U P_e Q_eᵀ): one relaxation serves all six, and each gets the stress its
     own sample gives (`full`) to the relaxation tolerance."""
-    rng = np.random.default_rng(4)
     u = np.eye(3) + np.diag([0.03, -0.01, 0.005]) + 0.004 * (np.ones((3, 3)) - np.eye(3))
     perms = [np.eye(3), np.diag([1.0, -1.0, 1.0]), np.eye(3)[[1, 0, 2]], np.eye(3)[[2, 0, 1]] * [[1], [-1], [1]],
              np.eye(3)[[0, 2, 1]], -np.eye(3)]
