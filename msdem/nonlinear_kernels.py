@@ -25,21 +25,80 @@ def stretch(v):
     return f
 
 
+# The kernels below avoid numpy's array expressions (slice assignment from arrays, @, np.linalg): each
+# costs numba seconds to compile (its error paths format strings), on every fresh machine, in the fit's
+# critical path. Written-out loops and a 3x3 elimination compile in a fraction of that.
+
+
+_VOIGT_I = (0, 1, 2, 1, 0, 0)
+_VOIGT_J = (0, 1, 2, 2, 2, 1)
+
+
+@nb.njit(cache=True)
+def _solve3(a, b, x):
+    # x = a⁻¹ b for a 3×3 `a` and b (3, k): Gaussian elimination with partial pivoting (a and b kept)
+    m = a.copy()
+    k = b.shape[1]
+    for i in range(3):
+        for j in range(k):
+            x[i, j] = b[i, j]
+    for c in range(3):
+        piv = c
+        for r in range(c + 1, 3):
+            if abs(m[r, c]) > abs(m[piv, c]):
+                piv = r
+        if piv != c:
+            for j in range(3):
+                m[c, j], m[piv, j] = m[piv, j], m[c, j]
+            for j in range(k):
+                x[c, j], x[piv, j] = x[piv, j], x[c, j]
+        for r in range(c + 1, 3):
+            factor = m[r, c] / m[c, c]
+            for j in range(c, 3):
+                m[r, j] -= factor * m[c, j]
+            for j in range(k):
+                x[r, j] -= factor * x[c, j]
+    for c in range(2, -1, -1):
+        for j in range(k):
+            t = x[c, j]
+            for q in range(c + 1, 3):
+                t -= m[c, q] * x[q, j]
+            x[c, j] = t / m[c, c]
+
+
+@nb.njit(cache=True)
+def _site_gradient(f, forces, v0, out):
+    # −Fᵀ f₂ / v0: ∂W/∂u of the second site (forces[1]) in the reference frame
+    for i in range(3):
+        out[i] = -(f[0, i] * forces[1, 0] + f[1, i] * forces[1, 1] + f[2, i] * forces[1, 2]) / v0
+
+
 @nb.njit(cache=True)
 def strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, u, out_s, out_du):
     # (∂W/∂v, ∂W/∂u) of the 2-atom cell at Voigt strain v, second site shifted by u: see msdem.nonlinear._strain_state
     f = stretch(v)
     pos = sites.copy()
-    pos[1, :] += u
+    for i in range(3):
+        pos[1, i] += u[i]
+    pos_f, cell_f, finv = np.empty((2, 3)), np.empty((3, 3)), np.empty((3, 3))
+    _strained_cell(pos, f, pos_f)
+    _strained_cell(cell, f, cell_f)
     forces = np.empty((2, 3))
     virial = np.empty((3, 3))
-    energy_forces_virial(pos @ f.T, cell @ f.T, count, nbr_j, nbr_shift, p, forces, virial)
+    energy_forces_virial(pos_f, cell_f, count, nbr_j, nbr_shift, p, forces, virial)
     v0 = a0 ** 3 / 4.0
-    finv = np.linalg.inv(f)
-    s = finv @ virial @ finv.T / v0
+    _upper_inverse(f, finv)  # f is the upper-triangular stretch
+    s = np.zeros((3, 3))
+    for i in range(3):
+        for j in range(3):
+            t = 0.0
+            for k in range(3):
+                for q in range(3):
+                    t += finv[i, k] * virial[k, q] * finv[j, q]
+            s[i, j] = t / v0
     out_s[0], out_s[1], out_s[2] = s[0, 0], s[1, 1], s[2, 2]
     out_s[3], out_s[4], out_s[5] = s[1, 2], s[0, 2], s[0, 1]
-    out_du[:] = -(f.T @ forces[1]) / v0
+    _site_gradient(f, forces, v0, out_du)
 
 
 @nb.njit(cache=True)
@@ -54,16 +113,26 @@ def constants(p, a0, sites, cell, count, nbr_j, nbr_shift, h, shift_h, relaxed):
             d = np.zeros(3)
             d[k] = shift_h
             strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, zero6, d, s, du)
-            strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, zero6, -d, s2, du2)
-            w_uu[:, k] = (du - du2) / (2.0 * shift_h)
+            d[k] = -shift_h
+            strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, zero6, d, s2, du2)
+            for i in range(3):
+                w_uu[i, k] = (du[i] - du2[i]) / (2.0 * shift_h)
         for j in range(6):
             d6 = np.zeros(6)
             d6[j] = shift_h
             strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, d6, zero3, s, du)
-            strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, -d6, zero3, s2, du2)
-            w_uv[:, j] = (du - du2) / (2.0 * shift_h)
-        gamma = np.ascontiguousarray(-np.linalg.solve(0.5 * (w_uu + w_uu.T), w_uv))
-    gamma_t = np.ascontiguousarray(gamma.T)
+            d6[j] = -shift_h
+            strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, d6, zero3, s2, du2)
+            for i in range(3):
+                w_uv[i, j] = (du[i] - du2[i]) / (2.0 * shift_h)
+        sym = np.empty((3, 3))
+        for i in range(3):
+            for j in range(3):
+                sym[i, j] = 0.5 * (w_uu[i, j] + w_uu[j, i])
+        _solve3(sym, w_uv, gamma)
+        for i in range(3):
+            for j in range(6):
+                gamma[i, j] = -gamma[i, j]
 
     def g(a, sa, b, sb):  # g(v) = S + Γᵀ ∂W/∂u at v = h (sa e_a + sb e_b) (index -1: none)
         v = np.zeros(6)
@@ -71,8 +140,15 @@ def constants(p, a0, sites, cell, count, nbr_j, nbr_shift, h, shift_h, relaxed):
             v[a] += sa * h
         if b >= 0:
             v[b] += sb * h
-        strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, gamma @ v, s, du)
-        return s + gamma_t @ du
+        u = np.zeros(3)
+        for i in range(3):
+            for j in range(6):
+                u[i] += gamma[i, j] * v[j]
+        strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, u, s, du)
+        out_g = np.empty(6)
+        for j in range(6):
+            out_g[j] = s[j] + gamma[0, j] * du[0] + gamma[1, j] * du[1] + gamma[2, j] * du[2]
+        return out_g
 
     g0 = g(-1, 0.0, -1, 0.0)
     p1, m1 = g(0, 1.0, -1, 0.0), g(0, -1.0, -1, 0.0)
@@ -102,36 +178,52 @@ def uniaxial_curve(p, a0, sites, cell, count, nbr_j, nbr_shift, n, strains, shif
     # (eV/Å); returns the largest remaining force. See msdem.nonlinear.uniaxial_strain_stress_fast.
     forces = np.empty((2, 3))
     virial = np.empty((3, 3))
+    pos, pos_f, cf = np.empty((2, 3)), np.empty((2, 3)), np.empty((3, 3))
+    grad, gp, gm = np.empty((3, 1)), np.empty(3), np.empty(3)
+    hess, step = np.empty((3, 3)), np.empty((3, 1))
     worst = 0.0
+    force = 0.0
     for m in range(strains.shape[0]):
         f = np.eye(3)
         for i in range(3):
             for j in range(3):
                 f[i, j] += strains[m] * n[i] * n[j]
-        cf = cell @ f.T
+        _strained_cell(cell, f, cf)
         u = np.zeros(3)
-        grad = np.empty(3)
-        hess = np.empty((3, 3))
         for it in range(max_iter + 1):
-            pos = sites.copy()
-            pos[1, :] += u
-            energy_forces_virial(pos @ f.T, cf, count, nbr_j, nbr_shift, p, forces, virial)
-            force = np.max(np.abs(forces[1]))
+            for i in range(3):
+                pos[0, i] = sites[0, i]
+                pos[1, i] = sites[1, i] + u[i]
+            _strained_cell(pos, f, pos_f)
+            energy_forces_virial(pos_f, cf, count, nbr_j, nbr_shift, p, forces, virial)
+            force = max(abs(forces[1, 0]), abs(forces[1, 1]), abs(forces[1, 2]))
             if force < fmax or it == max_iter:
                 break
-            grad[:] = -(f.T @ forces[1])  # ∂E/∂u
+            _site_gradient(f, forces, 1.0, gp)  # ∂E/∂u
+            for i in range(3):
+                grad[i, 0] = gp[i]
             for k in range(3):
-                pk = sites.copy()
-                pk[1, :] += u
-                pk[1, k] += shift_h
-                energy_forces_virial(pk @ f.T, cf, count, nbr_j, nbr_shift, p, forces, virial)
-                gp = -(f.T @ forces[1])
-                pk[1, k] -= 2.0 * shift_h
-                energy_forces_virial(pk @ f.T, cf, count, nbr_j, nbr_shift, p, forces, virial)
-                hess[:, k] = (gp + f.T @ forces[1]) / (2.0 * shift_h)
-            u -= np.linalg.solve(0.5 * (hess + hess.T), grad)
+                pos[1, k] = sites[1, k] + u[k] + shift_h
+                _strained_cell(pos, f, pos_f)
+                energy_forces_virial(pos_f, cf, count, nbr_j, nbr_shift, p, forces, virial)
+                _site_gradient(f, forces, 1.0, gp)
+                pos[1, k] = sites[1, k] + u[k] - shift_h
+                _strained_cell(pos, f, pos_f)
+                energy_forces_virial(pos_f, cf, count, nbr_j, nbr_shift, p, forces, virial)
+                _site_gradient(f, forces, 1.0, gm)
+                pos[1, k] = sites[1, k] + u[k]
+                for i in range(3):
+                    hess[i, k] = (gp[i] - gm[i]) / (2.0 * shift_h)
+            sym = np.empty((3, 3))
+            for i in range(3):
+                for j in range(3):
+                    sym[i, j] = 0.5 * (hess[i, j] + hess[j, i])
+            _solve3(sym, grad, step)
+            for i in range(3):
+                u[i] -= step[i, 0]
         worst = max(worst, force)
-        jac = np.linalg.det(f)
+        jac = (f[0, 0] * (f[1, 1] * f[2, 2] - f[1, 2] * f[2, 1]) - f[0, 1] * (f[1, 0] * f[2, 2] - f[1, 2] * f[2, 0])
+               + f[0, 2] * (f[1, 0] * f[2, 1] - f[1, 1] * f[2, 0]))
         v0 = a0 ** 3 / 4.0
         sig = 0.0
         for i in range(3):
@@ -142,8 +234,8 @@ def uniaxial_curve(p, a0, sites, cell, count, nbr_j, nbr_shift, n, strains, shif
 
 
 @nb.njit(cache=True)
-def _cell_state(p, sites, u, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, scratch, iscratch,
-                out_s, out_du):
+def _cell_state(p, sites, u, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, dv, rr, fcv, dfcv, jv,
+                cache, out_s, out_du):
     # (∂W/∂v (6,), ∂W/∂u (3,)) at stretch f (its inverse finv, the strained cell cf) with the second site
     # shifted by u: strain_state with the stretch and every buffer the caller's (2-atom cell, no allocation).
     # `count` holds the first atom's bonds only (count[1] = 0): a 2-atom cell of one species is centrosymmetric
@@ -156,15 +248,18 @@ def _cell_state(p, sites, u, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forc
             if a == 1:
                 x += u[0] * f[i, 0] + u[1] * f[i, 1] + u[2] * f[i, 2]
             pos[a, i] = x
-    efv_core(pos, cf, count, nbr_j, nbr_shift, p, forces, virial, scratch[0:3].T, scratch[3], scratch[4], scratch[5],
-             iscratch, scratch[6:11])
+    efv_core(pos, cf, count, nbr_j, nbr_shift, p, forces, virial, dv, rr, fcv, dfcv, jv, cache)
     for i in range(3):
         forces[1, i] *= 2.0
         for j in range(3):
             virial[i, j] *= 2.0
-    s = finv @ virial @ finv.T
-    out_s[0], out_s[1], out_s[2] = s[0, 0] / v0, s[1, 1] / v0, s[2, 2] / v0
-    out_s[3], out_s[4], out_s[5] = s[1, 2] / v0, s[0, 2] / v0, s[0, 1] / v0
+    for m in range(6):  # S = F⁻¹ τ F⁻ᵀ / v0 in Voigt order
+        i, j = _VOIGT_I[m], _VOIGT_J[m]
+        t = 0.0
+        for k in range(3):
+            for q in range(3):
+                t += finv[i, k] * virial[k, q] * finv[j, q]
+        out_s[m] = t / v0
     for i in range(3):
         out_du[i] = -(f[0, i] * forces[1, 0] + f[1, i] * forces[1, 1] + f[2, i] * forces[1, 2]) / v0
 
@@ -181,8 +276,8 @@ def _upper_inverse(f, out):
 
 @nb.njit(cache=True)
 def _strained_cell(cell, f, out):
-    # cell @ f.T (the rows of `cell` deformed by f), into out
-    for i in range(3):
+    # cell @ f.T (the rows of `cell`, or of positions (n, 3), deformed by f), into out
+    for i in range(cell.shape[0]):
         for j in range(3):
             out[i, j] = cell[i, 0] * f[j, 0] + cell[i, 1] * f[j, 1] + cell[i, 2] * f[j, 2]
 
@@ -198,8 +293,8 @@ def relaxed_tangents(p, a0, sites, cell, count, nbr_j, nbr_shift, strains, gamma
     # with want_k); the relaxed shift u (Å, reference frame), the force left (eV/Å) and the cell evaluations
     # used. See msdem.nonlinear.relaxed_tangent_mandel.
     kk = nbr_j.shape[1]
-    scratch = np.empty((11, kk))
-    iscratch = np.empty(kk, dtype=np.int64)
+    dv, rr, fcv, dfcv = np.empty((kk, 3)), np.empty(kk), np.empty(kk), np.empty(kk)
+    jv, cache = np.empty(kk, dtype=np.int64), np.empty((5, kk))
     pos, forces, virial = np.empty((2, 3)), np.empty((2, 3)), np.empty((3, 3))
     s, du, s2, du2 = np.empty(6), np.empty(3), np.empty(6), np.empty(3)
     w_vv, w_uv, w_uu = np.empty((6, 6)), np.empty((3, 6)), np.empty((3, 3))
@@ -209,32 +304,45 @@ def relaxed_tangents(p, a0, sites, cell, count, nbr_j, nbr_shift, strains, gamma
     v0 = a0 ** 3 / 4.0
     # the zero-strain W_uu, whose inverse starts each relaxation's inverse Hessian (the relaxation moves W_uu by
     # O(strain); BFGS then corrects it from the steps taken, one evaluation a step instead of Newton's seven)
-    eye = np.eye(3)
-    zero3 = np.zeros(3)
+    eye = np.zeros((3, 3))
     for k in range(3):
-        d = zero3.copy()
+        eye[k, k] = 1.0
+    for k in range(3):
+        d = np.zeros(3)
         d[k] = shift_h
-        _cell_state(p, sites, d, eye, eye, v0, count, nbr_j, nbr_shift, pos, cell, forces, virial, scratch, iscratch,
-                    s2, du2)
+        _cell_state(p, sites, d, eye, eye, v0, count, nbr_j, nbr_shift, pos, cell, forces, virial, dv, rr, fcv,
+                    dfcv, jv, cache, s2, du2)
         d[k] = -shift_h
-        _cell_state(p, sites, d, eye, eye, v0, count, nbr_j, nbr_shift, pos, cell, forces, virial, scratch, iscratch,
-                    s, du)
-        w_uu[:, k] = (du2 - du) / (2.0 * shift_h)
-    chord = np.linalg.inv(0.5 * (w_uu + w_uu.T))
+        _cell_state(p, sites, d, eye, eye, v0, count, nbr_j, nbr_shift, pos, cell, forces, virial, dv, rr, fcv,
+                    dfcv, jv, cache, s, du)
+        for i in range(3):
+            w_uu[i, k] = (du2[i] - du[i]) / (2.0 * shift_h)
+    sym = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            sym[i, j] = 0.5 * (w_uu[i, j] + w_uu[j, i])
+    chord = np.empty((3, 3))
+    _solve3(sym, eye, chord)
     hinv = np.empty((3, 3))
-    step, g_old, y = np.empty(3), np.empty(3), np.empty(3)
+    step, g_old, y, hy = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    x_uv = np.empty((3, 6))
     for m in range(strains.shape[0]):
         v = strains[m].copy()
-        u = gamma @ v
+        u = np.zeros(3)
+        for i in range(3):
+            for j in range(6):
+                u[i] += gamma[i, j] * v[j]
         f = stretch(v)
         _upper_inverse(f, finv)
         _strained_cell(cell, f, cf)
-        hinv[:, :] = chord
+        for i in range(3):
+            for j in range(3):
+                hinv[i, j] = chord[i, j]
         force = 0.0
         evals = 0
         for it in range(max_iter + 1):
-            _cell_state(p, sites, u, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, scratch, iscratch,
-                        s, du)
+            _cell_state(p, sites, u, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, dv, rr, fcv,
+                        dfcv, jv, cache, s, du)
             evals += 1
             force = max(abs(forces[1, 0]), abs(forces[1, 1]), abs(forces[1, 2]))
             if it > 0:  # BFGS update of the inverse Hessian from the step taken (skipped if not curving up)
@@ -242,7 +350,8 @@ def relaxed_tangents(p, a0, sites, cell, count, nbr_j, nbr_shift, strains, gamma
                     y[i] = du[i] - g_old[i]
                 sy = step[0] * y[0] + step[1] * y[1] + step[2] * y[2]
                 if sy > 0.0:
-                    hy = hinv @ y
+                    for i in range(3):
+                        hy[i] = hinv[i, 0] * y[0] + hinv[i, 1] * y[1] + hinv[i, 2] * y[2]
                     yhy = y[0] * hy[0] + y[1] * hy[1] + y[2] * hy[2]
                     for i in range(3):
                         for j in range(3):
@@ -252,37 +361,51 @@ def relaxed_tangents(p, a0, sites, cell, count, nbr_j, nbr_shift, strains, gamma
             for i in range(3):
                 step[i] = -(hinv[i, 0] * du[0] + hinv[i, 1] * du[1] + hinv[i, 2] * du[2])
                 g_old[i] = du[i]
-            u += step
+            for i in range(3):
+                u[i] += step[i]
         out_force[m] = force
-        out_u[m] = u
-        out_s[m] = s
+        for i in range(3):
+            out_u[m, i] = u[i]
+        for i in range(6):
+            out_s[m, i] = s[i]
         if want_k:
             for k in range(3):
                 d = u.copy()
                 d[k] += shift_h
-                _cell_state(p, sites, d, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, scratch,
-                            iscratch, s2, du2)
+                _cell_state(p, sites, d, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, dv, rr,
+                            fcv, dfcv, jv, cache, s2, du2)
                 d[k] -= 2.0 * shift_h
-                _cell_state(p, sites, d, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, scratch,
-                            iscratch, s, du)
-                w_uu[:, k] = (du2 - du) / (2.0 * shift_h)
+                _cell_state(p, sites, d, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forces, virial, dv, rr,
+                            fcv, dfcv, jv, cache, s, du)
+                for i in range(3):
+                    w_uu[i, k] = (du2[i] - du[i]) / (2.0 * shift_h)
             for j in range(6):
                 vj = v.copy()
                 vj[j] += h
                 fj = stretch(vj)
                 _upper_inverse(fj, fjinv)
                 _strained_cell(cell, fj, cfj)
-                _cell_state(p, sites, u, fj, fjinv, v0, count, nbr_j, nbr_shift, pos, cfj, forces, virial, scratch,
-                            iscratch, s2, du2)
+                _cell_state(p, sites, u, fj, fjinv, v0, count, nbr_j, nbr_shift, pos, cfj, forces, virial, dv, rr,
+                            fcv, dfcv, jv, cache, s2, du2)
                 vj[j] -= 2.0 * h
                 fj = stretch(vj)
                 _upper_inverse(fj, fjinv)
                 _strained_cell(cell, fj, cfj)
-                _cell_state(p, sites, u, fj, fjinv, v0, count, nbr_j, nbr_shift, pos, cfj, forces, virial, scratch,
-                            iscratch, s, du)
-                w_vv[:, j] = (s2 - s) / (2.0 * h)
-                w_uv[:, j] = (du2 - du) / (2.0 * h)
+                _cell_state(p, sites, u, fj, fjinv, v0, count, nbr_j, nbr_shift, pos, cfj, forces, virial, dv, rr,
+                            fcv, dfcv, jv, cache, s, du)
+                for i in range(6):
+                    w_vv[i, j] = (s2[i] - s[i]) / (2.0 * h)
+                for i in range(3):
+                    w_uv[i, j] = (du2[i] - du[i]) / (2.0 * h)
             evals += 18
-            w_uu = 0.5 * (w_uu + w_uu.T)
-            out_k[m] = 0.5 * (w_vv + w_vv.T) - w_uv.T @ np.linalg.solve(w_uu, w_uv)
+            for i in range(3):
+                for j in range(3):
+                    sym[i, j] = 0.5 * (w_uu[i, j] + w_uu[j, i])
+            _solve3(sym, w_uv, x_uv)  # W_uu⁻¹ W_uv
+            for i in range(6):
+                for j in range(6):
+                    t = 0.5 * (w_vv[i, j] + w_vv[j, i])
+                    for q in range(3):
+                        t -= w_uv[q, i] * x_uv[q, j]
+                    out_k[m, i, j] = t
         out_evals[m] = evals

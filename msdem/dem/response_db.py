@@ -379,7 +379,13 @@ def canonical_states(d, q, p, sigma, k_lat, s_out, k_out):
                 wc = 1.0 if c < 3 else _R2
                 wg = 1.0 if g < 3 else _R2
                 r[c, g] = v * wc / wg
-        k_out[e] = r @ np.ascontiguousarray(k_lat[e]) @ r.T
+        for i in range(6):  # R K Rᵀ, written out (matmul and slice assignment cost numba seconds to compile)
+            for j in range(6):
+                v = 0.0
+                for k in range(6):
+                    for m in range(6):
+                        v += r[i, k] * k_lat[e, k, m] * r[j, m]
+                k_out[e, i, j] = v
 
 
 @nb.njit(cache=True, inline="always")

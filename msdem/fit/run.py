@@ -116,37 +116,38 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_f
     outdir = Path(outdir)
     fit = fit_settings(config)
     spec = loss_spec(targets["values"], fit)
+    walking = fit["manifold"]["candidates"] > 0
     t0 = time.perf_counter()
-    loss = LossFunction(**spec)
-    paper = {}
-
-    def evaluate_paper():  # the paper's Table 2 set with the same loss and weights (while the workers run)
-        # its own fixed fields (m = 3): a loss whose base holds other fixed values (fit.fixed.m = 1) would
-        # score the paper's free parameters with them, another set
-        fixed_as_paper = all(getattr(spec["base"], k) == getattr(PAPER_TABLE2, k) for k in LAMMPS_FIELDS
-                             if k not in loss.variables)
-        own = loss if fixed_as_paper else LossFunction(**{**spec, "base": PAPER_TABLE2})
-        paper.update(own.report(own.u_of_params(PAPER_TABLE2)))
-        log.info("paper Table 2 set: loss %.3e, RMS relative error %.2f %%", paper["loss"],
-                 100 * paper["rms_rel_error"])
-        if fit["manifold"]["candidates"] > 0:
-            # one held-out evaluation (of the paper's set) compiles the numba relaxations into the tree's
-            # cache here, once, instead of in both walk workers at once (a fresh clone: 20 s more per walk,
-            # measured) and in the screen's phonon and transferability jobs after the fit
-            from msdem.fit.heldout import HeldOut
-            from msdem.stability.transferability import load_reference
-
-            HeldOut(load_reference(fit["manifold"]["reference"]), loss.a_star,
-                    nonlinear=nonlinear_entries(fit)).evaluate(PAPER_TABLE2)
-            loss.compile(("residuals_jit", "jacobian_jit", "value"), u_any)  # the walks' functions, once
-
-    # each JAX function once, here, before a worker needs it (the workers load it from the persistent cache)
-    u_any = np.array([0.5 * (lo + hi) for lo, hi in loss.u_bounds()])
-    if not starts_from:
-        loss.compile(("value_and_grad_fwd",), u_any)
     # one pool of workers for the starts and the walks (spawned once: the walks reuse the starts'
-    # imports and traced loss, msdem.fit.multistart.worker_loss)
+    # imports and traced loss, msdem.fit.multistart.worker_loss), opened first: its first worker compiles
+    # the walks' numba relaxations (no JAX) while this process builds the loss
     with fit_pool(fit["workers"]) if fit["workers"] > 1 else contextlib.nullcontext() as pool:
+        ready = []  # the compilations the walks wait for, in the workers
+        if pool is not None and walking:
+            ready.append(pool.submit(_compile_heldout, fit["manifold"]["reference"], float(targets["values"]["a0"]),
+                                     nonlinear_entries(fit)))
+        loss = LossFunction(**spec)
+        u_any = np.array([0.5 * (lo + hi) for lo, hi in loss.u_bounds()])
+        paper = {}
+
+        def evaluate_paper():  # the paper's Table 2 set with the same loss and weights (while the workers run)
+            # its own fixed fields (m = 3): a loss whose base holds other fixed values (fit.fixed.m = 1) would
+            # score the paper's free parameters with them, another set
+            if pool is not None and walking:  # the walks' JAX functions, once, in a worker (into the persistent cache)
+                ready.append(pool.submit(_compile_walk, spec, u_any))
+            fixed_as_paper = all(getattr(spec["base"], k) == getattr(PAPER_TABLE2, k) for k in LAMMPS_FIELDS
+                                 if k not in loss.variables)
+            own = loss if fixed_as_paper else LossFunction(**{**spec, "base": PAPER_TABLE2})
+            paper.update(own.report(own.u_of_params(PAPER_TABLE2)))
+            log.info("paper Table 2 set: loss %.3e, RMS relative error %.2f %%", paper["loss"],
+                     100 * paper["rms_rel_error"])
+            if walking and pool is None:  # one worker: the same compilations here
+                _compile_heldout(fit["manifold"]["reference"], loss.a_star, nonlinear_entries(fit))
+                loss.compile(WALK_FUNCTIONS, u_any)
+
+        # each JAX function once, here, before a worker needs it (the workers load it from the persistent cache)
+        if not starts_from:
+            loss.compile(("value_and_grad_fwd",), u_any)
         if starts_from:
             evaluate_paper()
             ms = load_start_blocks(starts_from, spec, fit)
@@ -156,6 +157,11 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_f
             ms = multistart(spec, fit["starts"], fit["seed"], keep=fit["keep"], distinct_tol=fit["distinct_tol"],
                             max_iter=fit["max_iter"], workers=fit["workers"], loss=loss,
                             exact_below=fit["exact_below"], beside=evaluate_paper, pool=pool)
+        t_ready = time.perf_counter()
+        for f in ready:
+            f.result()
+        if ready:
+            log.info("the walks' compilations ready %.1f s after the starts", time.perf_counter() - t_ready)
         kept = ms["kept"]
         if not kept:
             raise RuntimeError("no start produced a finite loss")
@@ -262,6 +268,33 @@ def run_fit_extras(targets: dict, config: dict, fitdir) -> dict:
               "heldout_comparison": _heldout_comparison(loss, fit, walked, walks)}
     atomic_write_json(fitdir / "fit_extras.json", extras)
     return extras
+
+
+WALK_FUNCTIONS = ("residuals_jit", "jacobian_jit", "value")
+"""The LossFunction's jitted functions a manifold walk calls (msdem.fit.manifold)."""
+
+
+def _compile_heldout(reference: str, a_star: float, nonlinear: dict | None) -> None:
+    """One held-out evaluation (of the paper's set), for its side effect: the numba relaxations compiled
+    into the tree's cache once, in one process (a worker, from the fit's start), instead of in both walk
+    workers at once (a fresh clone: 20 s more per walk, measured) and in the screen's jobs after the fit."""
+    import os
+
+    os.environ.setdefault("JAX_PLATFORMS", "cpu")
+    from msdem.fit.heldout import HeldOut
+    from msdem.stability.transferability import load_reference
+
+    HeldOut(load_reference(reference), a_star, nonlinear=nonlinear).evaluate(PAPER_TABLE2)
+
+
+def _compile_walk(spec: dict, u) -> None:
+    """The walks' JAX functions compiled once (a worker, after its starts) into JAX's persistent cache."""
+    import os
+
+    os.environ.setdefault("JAX_PLATFORMS", "cpu")
+    from msdem.fit.multistart import worker_loss
+
+    worker_loss(spec).compile(WALK_FUNCTIONS, u)
 
 
 def _walk(spec: dict, reference: str, nonlinear: dict | None, u0, max_iter: int) -> dict:

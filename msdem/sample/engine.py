@@ -28,7 +28,7 @@ import numba as nb
 import numpy as np
 
 from msdem.sample.backend import SampleBackend
-from msdem.tersoff.kernel import build_neighbors, efv_core, max_image_shift
+from msdem.tersoff.kernel import build_neighbors, efv_core, inverse3, max_image_shift
 from msdem.units import EV_PER_A3_TO_GPA, FORCE_PER_MASS_TO_A_PER_PS2, MASS_SI_AMU
 
 # FIRE (Bitzek et al., PRL 97, 170201 (2006)) constants
@@ -64,8 +64,12 @@ def _build(s, pos, cell, count, nbr_j, nbr_shift, ref_pos, ref_cell, tmax, rlist
     largest = build_neighbors(pos, cell, np.ones(3, dtype=np.bool_), rlist, count[s], nbr_j[s], nbr_shift[s])
     if largest > nbr_j.shape[2]:
         return False
-    ref_pos[s] = pos
-    ref_cell[s] = cell
+    for i in range(pos.shape[0]):  # written out: an array-slice assignment costs numba seconds to compile
+        for q in range(3):
+            ref_pos[s, i, q] = pos[i, q]
+    for a in range(3):
+        for q in range(3):
+            ref_cell[s, a, q] = cell[a, q]
     tmax[s] = max_image_shift(count[s], nbr_shift[s])
     return True
 
@@ -133,7 +137,10 @@ def _relax_one(s, frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell, tmax,
             if row >= 0:
                 x += dfrac[row, i, q]
             start[i, q] = x
-    pos = start @ cell
+    pos = np.empty((natoms, 3))
+    for i in range(natoms):
+        for q in range(3):
+            pos[i, q] = start[i, 0] * cell[0, q] + start[i, 1] * cell[1, q] + start[i, 2] * cell[2, q]
     # reuse the topology while no bond vector can have changed by more than the skin; the cell is fixed
     # during the relaxation, so after a build only the atoms' displacements count (checked every step)
     dcell = 0.0
@@ -204,7 +211,9 @@ def _relax_one(s, frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell, tmax,
                 vel[i, q] += 0.5 * dt * acc * forces[i, q]
         fmax = _max_force(forces)
         steps += 1
-    vol = abs(np.linalg.det(cell))
+    vol = abs(cell[0, 0] * (cell[1, 1] * cell[2, 2] - cell[1, 2] * cell[2, 1])
+              - cell[0, 1] * (cell[1, 0] * cell[2, 2] - cell[1, 2] * cell[2, 0])
+              + cell[0, 2] * (cell[1, 0] * cell[2, 1] - cell[1, 1] * cell[2, 0]))
     for a in range(3):
         for b in range(3):
             out_stress[s, a, b] = 0.5 * (virial[a, b] + virial[b, a]) / vol * EV_PER_A3_TO_GPA
@@ -212,7 +221,10 @@ def _relax_one(s, frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell, tmax,
     out_fmax[s] = fmax
     out_steps[s] = steps
     out_zone[s] = cutoff_zone_bonds(pos, cell, count[s], nbr_j[s], nbr_shift[s], p[10] - p[11], p[10] + p[11])
-    frac[s] = pos @ np.linalg.inv(cell)
+    inv = inverse3(cell)
+    for i in range(natoms):
+        for q in range(3):
+            frac[s, i, q] = pos[i, 0] * inv[0, q] + pos[i, 1] * inv[1, q] + pos[i, 2] * inv[2, q]
     out_dev[s] = periodicity_deviation(frac[s], cell, partner, n_cells)
 
 

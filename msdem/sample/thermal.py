@@ -157,7 +157,9 @@ def _record(rec, row, pos, vel, sites, forces, virial, energy, vol, mass_amu):
 @nb.njit(cache=True)
 def _build(pos, cell, rlist, count, nbr_j, nbr_shift, ref_pos):
     largest = build_neighbors(pos, cell, np.ones(3, dtype=np.bool_), rlist, count, nbr_j, nbr_shift)
-    ref_pos[:, :] = pos
+    for i in range(pos.shape[0]):  # written out: an array-slice assignment costs numba seconds to compile
+        for q in range(3):
+            ref_pos[i, q] = pos[i, q]
     return largest <= nbr_j.shape[1]
 
 
@@ -184,7 +186,9 @@ def baoab_window(pos, vel, cell, sites, p, skin, mass_amu, kt_ev, dt_ps, damping
     jv = np.empty(k, dtype=np.int64)
     cache = np.empty((5, k))
     xi = np.empty((n, 3))
-    vol = abs(np.linalg.det(cell))
+    vol = abs(cell[0, 0] * (cell[1, 1] * cell[2, 2] - cell[1, 2] * cell[2, 1])
+              - cell[0, 1] * (cell[1, 0] * cell[2, 2] - cell[1, 2] * cell[2, 0])
+              + cell[0, 2] * (cell[1, 0] * cell[2, 1] - cell[1, 1] * cell[2, 0]))
     acc = FORCE_PER_MASS_TO_A_PER_PS2 / mass_amu  # (eV/Å)/amu -> Å/ps²
     c1 = math.exp(-dt_ps / damping_ps)
     c2 = math.sqrt((1.0 - c1 * c1) * kt_ev * acc)  # Å/ps: sqrt(k_B T / m) in Å/ps

@@ -235,6 +235,26 @@ def energy_forces_virial(pos, cell, count, nbr_j, nbr_shift, p, forces, virial):
 
 
 @nb.njit(cache=True)
+def inverse3(a):
+    """The inverse of a 3 x 3 matrix by cofactors (np.linalg.inv costs numba a second to compile)."""
+    out = np.empty((3, 3))
+    out[0, 0] = a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]
+    out[0, 1] = a[0, 2] * a[2, 1] - a[0, 1] * a[2, 2]
+    out[0, 2] = a[0, 1] * a[1, 2] - a[0, 2] * a[1, 1]
+    out[1, 0] = a[1, 2] * a[2, 0] - a[1, 0] * a[2, 2]
+    out[1, 1] = a[0, 0] * a[2, 2] - a[0, 2] * a[2, 0]
+    out[1, 2] = a[0, 2] * a[1, 0] - a[0, 0] * a[1, 2]
+    out[2, 0] = a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]
+    out[2, 1] = a[0, 1] * a[2, 0] - a[0, 0] * a[2, 1]
+    out[2, 2] = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
+    det = a[0, 0] * out[0, 0] + a[0, 1] * out[1, 0] + a[0, 2] * out[2, 0]
+    for i in range(3):
+        for j in range(3):
+            out[i, j] /= det
+    return out
+
+
+@nb.njit(cache=True)
 def build_neighbors(pos, cell, pbc, rlist, count, nbr_j, nbr_shift):
     """Fill the neighbour list of all pairs closer than `rlist`; returns the largest count.
 
@@ -244,7 +264,7 @@ def build_neighbors(pos, cell, pbc, rlist, count, nbr_j, nbr_shift):
     """
     natoms = pos.shape[0]
     maxn = nbr_j.shape[1]
-    inv = np.linalg.inv(cell)  # fractional s = x @ inv
+    inv = inverse3(cell)  # fractional s = x @ inv
     nbins = np.ones(3, dtype=np.int64)
     reach = np.zeros(3, dtype=np.int64)
     for ax in range(3):
@@ -252,7 +272,10 @@ def build_neighbors(pos, cell, pbc, rlist, count, nbr_j, nbr_shift):
             height = 1.0 / math.sqrt(inv[0, ax] ** 2 + inv[1, ax] ** 2 + inv[2, ax] ** 2)
             nbins[ax] = max(1, int(height / rlist))
             reach[ax] = int(math.ceil(rlist * nbins[ax] / height))
-    frac = pos @ inv
+    frac = np.empty((natoms, 3))
+    for i in range(natoms):
+        for ax in range(3):
+            frac[i, ax] = pos[i, 0] * inv[0, ax] + pos[i, 1] * inv[1, ax] + pos[i, 2] * inv[2, ax]
     image = np.zeros((natoms, 3), dtype=np.int64)
     bin_of = np.zeros((natoms, 3), dtype=np.int64)
     for i in range(natoms):
@@ -263,9 +286,14 @@ def build_neighbors(pos, cell, pbc, rlist, count, nbr_j, nbr_shift):
                 frac[i, ax] -= fl
                 b = int(frac[i, ax] * nbins[ax])
                 bin_of[i, ax] = min(max(b, 0), nbins[ax] - 1)
-    wrapped = frac @ cell
+    wrapped = np.empty((natoms, 3))
+    for i in range(natoms):
+        for ax in range(3):
+            wrapped[i, ax] = frac[i, 0] * cell[0, ax] + frac[i, 1] * cell[1, ax] + frac[i, 2] * cell[2, ax]
     nb_total = nbins[0] * nbins[1] * nbins[2]
-    flat = (bin_of[:, 0] * nbins[1] + bin_of[:, 1]) * nbins[2] + bin_of[:, 2]
+    flat = np.empty(natoms, dtype=np.int64)
+    for i in range(natoms):
+        flat[i] = (bin_of[i, 0] * nbins[1] + bin_of[i, 1]) * nbins[2] + bin_of[i, 2]
     start = np.zeros(nb_total + 1, dtype=np.int64)
     for i in range(natoms):
         start[flat[i] + 1] += 1

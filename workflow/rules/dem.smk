@@ -57,11 +57,18 @@ rule dem_compile:
     the paper's set), on a core the screen leaves free, so that no scene pays the compilation.
 
     It needs no fit; `order` is for scheduling only: ready at once, it took the core the targets left
-    and the fit (2 cores) waited for it (measured: 65 s).
+    and the fit (2 cores) waited for it (measured: 65 s); ready with the fit, it took the core the screen's
+    static jobs left for a moment and the five MD runs of the screen then ran one at a time on the other
+    (measured on a fresh clone: 60 s for 5 runs of 12 s); ready when the screen's MD runs are (its first
+    step, or its candidate list without stability.lazy), it waits for them by priority.
     """
     input:
         config=STAGE_CONFIG["dem"],
-        order="results/fit/fit.json",
+        order=(
+            "results/stability/lazy/step0.json"
+            if STAB["lazy"]
+            else "results/stability/candidates.json"
+        ),
     output:
         "results/dem/numba_cache.json",
     log:
