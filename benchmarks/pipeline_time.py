@@ -6,7 +6,9 @@ For each commit, one after the other on the same machine: `git clone` of this re
 work folder (a fresh tree: empty results/ and an empty numba cache, which lives in the tree's
 __pycache__), `git checkout`, then `snakemake --cores N all` with PYTHONPATH on the clone. JAX's
 compilation cache (~/.cache/msdem/jax) is shared by the runs and is reported as found before each
-(a machine that never ran msdem starts cold: about 5 minutes more, measured on the first run here).
+(a machine that never ran msdem starts cold: about 5 minutes more, measured on the first run here);
+with --cold each commit's run gets an empty one of its own (<workdir>/<sha>.jax): a fresh machine, commit
+beside commit.
 From Snakemake's log: every job's start and end (seconds from the first job), and the milestones
 - `fit`: the fit checkpoint done;
 - `best_tersoff`: the stability screen's winner (stability_select) done;
@@ -71,12 +73,12 @@ def milestones(jobs: list[dict]) -> dict:
             "all": end(lambda j: True)}
 
 
-def jax_cache_entries() -> int:
-    d = Path(os.environ.get("MSDEM_JAX_CACHE", Path.home() / ".cache" / "msdem" / "jax"))
+def jax_cache_entries(env) -> int:
+    d = Path(env.get("MSDEM_JAX_CACHE", Path.home() / ".cache" / "msdem" / "jax"))
     return sum(1 for _ in d.iterdir()) if d.is_dir() else 0
 
 
-def run(commit: str, repo: Path, workdir: Path, cores: int) -> dict:
+def run(commit: str, repo: Path, workdir: Path, cores: int, cold: bool = False) -> dict:
     sha = subprocess.run(["git", "rev-parse", commit], cwd=repo, capture_output=True, text=True, check=True).stdout.strip()
     subject = subprocess.run(["git", "log", "-1", "--format=%s", sha], cwd=repo, capture_output=True, text=True,
                              check=True).stdout.strip()
@@ -84,11 +86,17 @@ def run(commit: str, repo: Path, workdir: Path, cores: int) -> dict:
     subprocess.run(["rm", "-rf", str(tree)], check=True)
     subprocess.run(["git", "clone", "--quiet", str(repo), str(tree)], check=True)
     subprocess.run(["git", "checkout", "--quiet", sha], cwd=tree, check=True)
-    cache = jax_cache_entries()
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    if cold:
+        jax_dir = workdir / f"{sha[:10]}.jax"
+        subprocess.run(["rm", "-rf", str(jax_dir)], check=True)
+        jax_dir.mkdir()
+        env["MSDEM_JAX_CACHE"] = str(jax_dir)
+    cache = jax_cache_entries(env)
     load = os.getloadavg()[0]
     t0 = time.perf_counter()
     proc = subprocess.run(["snakemake", "--cores", str(cores), "all"], cwd=tree, capture_output=True, text=True,
-                          env={**os.environ, "PYTHONPATH": str(tree)})
+                          env=env)
     wall = time.perf_counter() - t0
     (workdir / f"{sha[:10]}.log").write_text(proc.stdout + proc.stderr)
     if proc.returncode != 0:
@@ -104,18 +112,19 @@ def main() -> None:
     ap.add_argument("--commits", nargs="+", default=["HEAD"])
     ap.add_argument("--cores", type=int, default=2)
     ap.add_argument("--workdir", default="/tmp/msdem_pipeline_time")
+    ap.add_argument("--cold", action="store_true", help="an empty JAX cache for each commit's run (a fresh machine)")
     args = ap.parse_args()
     repo = Path(__file__).resolve().parents[1]
     workdir = Path(args.workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     runs = []
     for commit in args.commits:
-        r = run(commit, repo, workdir, args.cores)
+        r = run(commit, repo, workdir, args.cores, cold=args.cold)
         m = r["milestones_s"]
         print(f"# {r['commit'][:10]} {r['subject'][:60]}: all {r['wall_s']:.0f} s; fit {m['fit']}, best.tersoff "
               f"{m['best_tersoff']}, paper scenes {m['paper_scenes']}, last job {m['all']} s", file=sys.stderr)
         runs.append(r)
-    print(json.dumps({"paper_scenes": list(PAPER_SCENES), "runs": runs}))
+    print(json.dumps({"paper_scenes": list(PAPER_SCENES), "cold": args.cold, "runs": runs}))
 
 
 if __name__ == "__main__":
