@@ -356,7 +356,15 @@ def table_halo_scaling(src: dict) -> str:
 def table_pipeline_time(src: dict) -> str:
     """benchmarks/pipeline_time.py: `snakemake --cores N all` on fresh clones of each commit, one after
     the other in one run, with the milestones from Snakemake's log (seconds from the first job)."""
-    r = src["pipeline_time"]
+    return _pipeline_rows(src["pipeline_time"])
+
+
+def table_pipeline_time_cold(src: dict) -> str:
+    """The same with `--cold`: each commit's run with an empty JAX cache of its own (a fresh machine)."""
+    return _pipeline_rows(src["pipeline_time_cold"])
+
+
+def _pipeline_rows(r: dict) -> str:
     rows = header("commit", "`all` wall (s)", "fit done (s)", "best.tersoff (s)", "the paper's six scenes done (s)",
                   "last job (s)", "JAX cache entries before")
     for run in r["result"]["runs"]:
@@ -458,7 +466,8 @@ TABLES = {"dft_nonlinear": table_dft_nonlinear, "thermal_seeds": table_thermal_s
           "properties": table_properties, "scenes": table_scenes,
           "grains": table_grains, "benchmarks": table_benchmarks, "fit": table_fit,
           "time_vs_error": table_time_vs_error, "slurm_run": table_slurm_run,
-          "halo_scaling": table_halo_scaling, "pipeline_time": table_pipeline_time}
+          "halo_scaling": table_halo_scaling, "pipeline_time": table_pipeline_time,
+          "pipeline_time_cold": table_pipeline_time_cold}
 
 
 def fact_polytype_core_hours(src: dict) -> str:
