@@ -64,8 +64,10 @@ dem:
     # a job; for a selected set whose 64-atom crystal does not hold at 900 K (the paper's Table 2) the scene writes
     # the reason instead of a result, and the report names it.
     tension_poly6_0K:   {kind: tension, cells: [1, 1, 1], size_nm: [10, 10, 10], strain_max: 2.0e-3, stabilize_steps: 4, seed: 31}
-    tension_poly6_300K: {kind: tension, cells: [1, 1, 1], size_nm: [10, 10, 10], strain_max: 2.0e-3, stabilize_steps: 4, seed: 31, temperature_K: 300.0, sample_cells: 2}
-    tension_poly6_900K: {kind: tension, cells: [1, 1, 1], size_nm: [10, 10, 10], strain_max: 2.0e-3, stabilize_steps: 4, seed: 31, temperature_K: 900.0, sample_cells: 2}
+    # priority 2: among the longest scenes (15-20 s of one core), started beside rod and shear so that short jobs
+    # fill the end (at priority 0 the 300 K scene ran last, alone, for 15 s of a cold run)
+    tension_poly6_300K: {kind: tension, cells: [1, 1, 1], size_nm: [10, 10, 10], strain_max: 2.0e-3, stabilize_steps: 4, seed: 31, temperature_K: 300.0, sample_cells: 2, priority: 2}
+    tension_poly6_900K: {kind: tension, cells: [1, 1, 1], size_nm: [10, 10, 10], strain_max: 2.0e-3, stabilize_steps: 4, seed: 31, temperature_K: 900.0, sample_cells: 2, priority: 2}
 stability:
   candidates: 2        # the 2 walked fit candidates (fit.manifold, best held-out first) and the paper's set, for comparison
   # lazy screen (default): phonons + transferability of all three, MD only where it can change the winner
