@@ -67,6 +67,16 @@ def _solve3(a, b, x):
 
 
 @nb.njit(cache=True)
+def _solve_sym3(a, b, x):
+    # x = ½(a + aᵀ)⁻¹ b: a finite-difference Hessian symmetrized, then `_solve3`
+    sym = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            sym[i, j] = 0.5 * (a[i, j] + a[j, i])
+    _solve3(sym, b, x)
+
+
+@nb.njit(cache=True)
 def _site_gradient(f, forces, v0, out):
     # −Fᵀ f₂ / v0: ∂W/∂u of the second site (forces[1]) in the reference frame
     for i in range(3):
@@ -125,11 +135,7 @@ def constants(p, a0, sites, cell, count, nbr_j, nbr_shift, h, shift_h, relaxed):
             strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, d6, zero3, s2, du2)
             for i in range(3):
                 w_uv[i, j] = (du[i] - du2[i]) / (2.0 * shift_h)
-        sym = np.empty((3, 3))
-        for i in range(3):
-            for j in range(3):
-                sym[i, j] = 0.5 * (w_uu[i, j] + w_uu[j, i])
-        _solve3(sym, w_uv, gamma)
+        _solve_sym3(w_uu, w_uv, gamma)
         for i in range(3):
             for j in range(6):
                 gamma[i, j] = -gamma[i, j]
@@ -214,11 +220,7 @@ def uniaxial_curve(p, a0, sites, cell, count, nbr_j, nbr_shift, n, strains, shif
                 pos[1, k] = sites[1, k] + u[k]
                 for i in range(3):
                     hess[i, k] = (gp[i] - gm[i]) / (2.0 * shift_h)
-            sym = np.empty((3, 3))
-            for i in range(3):
-                for j in range(3):
-                    sym[i, j] = 0.5 * (hess[i, j] + hess[j, i])
-            _solve3(sym, grad, step)
+            _solve_sym3(hess, grad, step)
             for i in range(3):
                 u[i] -= step[i, 0]
         worst = max(worst, force)
@@ -317,12 +319,8 @@ def relaxed_tangents(p, a0, sites, cell, count, nbr_j, nbr_shift, strains, gamma
                     dfcv, jv, cache, s, du)
         for i in range(3):
             w_uu[i, k] = (du2[i] - du[i]) / (2.0 * shift_h)
-    sym = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            sym[i, j] = 0.5 * (w_uu[i, j] + w_uu[j, i])
     chord = np.empty((3, 3))
-    _solve3(sym, eye, chord)
+    _solve_sym3(w_uu, eye, chord)
     hinv = np.empty((3, 3))
     step, g_old, y, hy = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
     x_uv = np.empty((3, 6))
@@ -398,10 +396,7 @@ def relaxed_tangents(p, a0, sites, cell, count, nbr_j, nbr_shift, strains, gamma
                 for i in range(3):
                     w_uv[i, j] = (du2[i] - du[i]) / (2.0 * h)
             evals += 18
-            for i in range(3):
-                for j in range(3):
-                    sym[i, j] = 0.5 * (w_uu[i, j] + w_uu[j, i])
-            _solve3(sym, w_uv, x_uv)  # W_uu⁻¹ W_uv
+            _solve_sym3(w_uu, w_uv, x_uv)  # W_uu⁻¹ W_uv
             for i in range(6):
                 for j in range(6):
                     t = 0.5 * (w_vv[i, j] + w_vv[j, i])
