@@ -234,3 +234,24 @@ def test_curve_entries_of_the_reference(tmp_path):
 
     with pytest.raises(InputError, match=r"score.curves.directions: \['001'\]"):
         nl.load_nonlinear_reference(bad)
+
+
+def test_written_out_small_solves_match_lapack():
+    """The kernels' 3x3 elimination (`_solve3`, partial pivoting) and cofactor inverse (`inverse3`) that
+    replaced np.linalg in numba code: equal to LAPACK's to round-off, on matrices that need row swaps
+    (a zero leading pivot) and on near-singular, badly scaled ones; without the pivoting the first fails."""
+    from msdem.nonlinear_kernels import _solve3, _solve_sym3
+    from msdem.tersoff.kernel import inverse3
+
+    rng = np.random.default_rng(3)
+    swap = np.array([[0.0, 2.0, 1.0], [1.0, 0.0, 3.0], [4.0, 1.0, 0.0]])  # a11 = 0: no solution without a swap
+    mats = [swap, np.diag([1e-6, 1.0, 1e6]) @ rng.normal(size=(3, 3))] + [rng.normal(size=(3, 3)) for _ in range(20)]
+    for a in mats:
+        b = rng.normal(size=(3, 6))
+        x = np.empty((3, 6))
+        _solve3(a, b, x)
+        np.testing.assert_allclose(x, np.linalg.solve(a, b), rtol=1e-9, atol=1e-12 * np.abs(x).max())
+        np.testing.assert_allclose(inverse3(a), np.linalg.inv(a), rtol=1e-9, atol=1e-12 * np.abs(np.linalg.inv(a)).max())
+        _solve_sym3(a, b, x)
+        np.testing.assert_allclose(x, np.linalg.solve(0.5 * (a + a.T), b), rtol=1e-8,
+                                   atol=1e-10 * np.abs(x).max())
