@@ -171,6 +171,7 @@ class SampleBackend(abc.ABC):
         self._init_storage(np.ascontiguousarray(np.broadcast_to(frac0, (self.n_samples, self.n_atoms, 3))))
         self._alloc(16)
         self.strain_ref = np.zeros((self.n_samples, 3, 3))
+        self._last_cells = None  # `_cells_of_active`: every sample's cell at its last relaxation
         if response is None:
             if settings.needs_response:
                 raise ValueError("predict or fmax_rel needs the strain response: build the batch with "
@@ -215,6 +216,15 @@ class SampleBackend(abc.ABC):
         d = np.asarray(deformations, float).reshape(-1, 3, 3)
         return np.ascontiguousarray(np.transpose(d @ self.rotations @ self.basis, (0, 2, 1)))
 
+    def _cells_of_active(self, d, act) -> np.ndarray:
+        """`cells(d)` in the rows `act`; every other row the cell it last had (a back end may invert every
+        cell, so each row stays a valid one), computed row for row as `cells` does: a few active samples
+        of many (`shared` coupling) no longer pay for all."""
+        if self._last_cells is None:
+            self._last_cells = self.cells(np.broadcast_to(np.eye(3), (self.n_samples, 3, 3)))
+        self._last_cells[act] = np.transpose(d[act] @ self.rotations[act] @ self.basis, (0, 2, 1))
+        return self._last_cells
+
     def reference_volume_A3(self) -> float:
         """Volume of an undeformed sample, Å³."""
         return float(abs(np.linalg.det(self.basis)))
@@ -235,11 +245,12 @@ class SampleBackend(abc.ABC):
         act = np.flatnonzero(active)
         strain = self.strain_ref.copy()
         strain[act] = green_lagrange_lattice(d[act], self.rotations[act])
-        dstrain = voigt(strain - self.strain_ref) if self.predict else np.zeros((self.n_samples, 6))
-        dstrain[~active] = 0.0
+        dstrain = np.zeros((self.n_samples, 6))
+        if self.predict and start_frac is None:  # a given start takes no predicted step
+            dstrain[act] = voigt(strain[act] - self.strain_ref[act])
         tol = np.full(self.n_samples, float(self.fmax_eV_A))
         tol[act] = self.tolerances(strain[act])
-        cells = self.cells(d)  # all of them: a back end may invert every cell
+        cells = self._cells_of_active(d, act)
         perturb_of = np.full(self.n_samples, -1, dtype=np.int64)
         dfrac = np.zeros((0, self.n_atoms, 3))
         if start_frac is not None:  # the start itself: frac + dfrac with no predicted step
@@ -248,7 +259,6 @@ class SampleBackend(abc.ABC):
             start_frac = np.asarray(start_frac, float)
             if start_frac.shape != (len(act), self.n_atoms, 3):
                 raise ValueError(f"start_frac: shape {start_frac.shape}, expected {(len(act), self.n_atoms, 3)}")
-            dstrain[act] = 0.0
             perturb_of[act] = np.arange(len(act))
             dfrac = np.ascontiguousarray(start_frac - self._read("frac")[act])
         elif self.perturb_A > 0:
@@ -256,9 +266,10 @@ class SampleBackend(abc.ABC):
             perturb_of[idx] = np.arange(len(idx))
             dfrac = np.ascontiguousarray(self.perturbation_A(idx) @ np.linalg.inv(cells[idx]))
         out = self._relax(cells, active, np.ascontiguousarray(dstrain), tol, perturb_of, dfrac)
+        inactive = ~active
         for key in ("stress_GPa", "energy_eV_per_atom", "max_force_eV_per_A", "steps", "neighbor_builds",
                     "cutoff_zone_bonds", "periodicity_deviation_A"):
-            out[key][~active] = 0
+            out[key][inactive] = 0
         self.strain_ref[active] = strain[active]
         self.total_steps += int(out["steps"][active].sum())
         self.relax_count[active] += 1
