@@ -7,7 +7,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from msdem.tersoff.kernel import efv_core, energy_forces_virial
+from msdem.tersoff.kernel import det3, efv_core, energy_forces_virial
 
 
 @nb.njit(cache=True)
@@ -224,8 +224,7 @@ def uniaxial_curve(p, a0, sites, cell, count, nbr_j, nbr_shift, n, strains, shif
             for i in range(3):
                 u[i] -= step[i, 0]
         worst = max(worst, force)
-        jac = (f[0, 0] * (f[1, 1] * f[2, 2] - f[1, 2] * f[2, 1]) - f[0, 1] * (f[1, 0] * f[2, 2] - f[1, 2] * f[2, 0])
-               + f[0, 2] * (f[1, 0] * f[2, 1] - f[1, 1] * f[2, 0]))
+        jac = det3(f)
         v0 = a0 ** 3 / 4.0
         sig = 0.0
         for i in range(3):

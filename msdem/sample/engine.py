@@ -28,7 +28,7 @@ import numba as nb
 import numpy as np
 
 from msdem.sample.backend import SampleBackend
-from msdem.tersoff.kernel import build_neighbors, efv_core, inverse3, max_image_shift
+from msdem.tersoff.kernel import build_neighbors, det3, efv_core, inverse3, max_image_shift
 from msdem.units import EV_PER_A3_TO_GPA, FORCE_PER_MASS_TO_A_PER_PS2, MASS_SI_AMU
 
 # FIRE (Bitzek et al., PRL 97, 170201 (2006)) constants
@@ -211,9 +211,7 @@ def _relax_one(s, frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell, tmax,
                 vel[i, q] += 0.5 * dt * acc * forces[i, q]
         fmax = _max_force(forces)
         steps += 1
-    vol = abs(cell[0, 0] * (cell[1, 1] * cell[2, 2] - cell[1, 2] * cell[2, 1])
-              - cell[0, 1] * (cell[1, 0] * cell[2, 2] - cell[1, 2] * cell[2, 0])
-              + cell[0, 2] * (cell[1, 0] * cell[2, 1] - cell[1, 1] * cell[2, 0]))
+    vol = abs(det3(cell))
     for a in range(3):
         for b in range(3):
             out_stress[s, a, b] = 0.5 * (virial[a, b] + virial[b, a]) / vol * EV_PER_A3_TO_GPA

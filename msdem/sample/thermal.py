@@ -59,7 +59,7 @@ import numba as nb
 import numpy as np
 
 from msdem.errors import InputError
-from msdem.tersoff.kernel import build_neighbors, efv_core
+from msdem.tersoff.kernel import build_neighbors, det3, efv_core
 from msdem.tersoff.params import TersoffParams
 from msdem.units import EV_PER_A3_TO_GPA, FORCE_PER_MASS_TO_A_PER_PS2, KB_EV_PER_K, MASS_SI_AMU, PS_PER_FS
 
@@ -186,9 +186,7 @@ def baoab_window(pos, vel, cell, sites, p, skin, mass_amu, kt_ev, dt_ps, damping
     jv = np.empty(k, dtype=np.int64)
     cache = np.empty((5, k))
     xi = np.empty((n, 3))
-    vol = abs(cell[0, 0] * (cell[1, 1] * cell[2, 2] - cell[1, 2] * cell[2, 1])
-              - cell[0, 1] * (cell[1, 0] * cell[2, 2] - cell[1, 2] * cell[2, 0])
-              + cell[0, 2] * (cell[1, 0] * cell[2, 1] - cell[1, 1] * cell[2, 0]))
+    vol = abs(det3(cell))
     acc = FORCE_PER_MASS_TO_A_PER_PS2 / mass_amu  # (eV/Å)/amu -> Å/ps²
     c1 = math.exp(-dt_ps / damping_ps)
     c2 = math.sqrt((1.0 - c1 * c1) * kt_ev * acc)  # Å/ps: sqrt(k_B T / m) in Å/ps

@@ -235,6 +235,13 @@ def energy_forces_virial(pos, cell, count, nbr_j, nbr_shift, p, forces, virial):
 
 
 @nb.njit(cache=True)
+def det3(a):
+    """The determinant of a 3 x 3 matrix, written out (np.linalg.det costs numba seconds to compile)."""
+    return (a[0, 0] * (a[1, 1] * a[2, 2] - a[1, 2] * a[2, 1]) - a[0, 1] * (a[1, 0] * a[2, 2] - a[1, 2] * a[2, 0])
+            + a[0, 2] * (a[1, 0] * a[2, 1] - a[1, 1] * a[2, 0]))
+
+
+@nb.njit(cache=True)
 def inverse3(a):
     """The inverse of a 3 x 3 matrix by cofactors (np.linalg.inv costs numba a second to compile)."""
     out = np.empty((3, 3))
