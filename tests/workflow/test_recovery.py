@@ -19,7 +19,8 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENE = {"kind": "tension", "cells": [2, 2, 2], "size_nm": [20, 20, 20], "increments": 1, "deform_steps": 2,
-         "stabilize_steps": 30, "max_stabilize_steps": 30}  # 3 increments of 32 macro steps
+         "stabilize_steps": 60, "max_stabilize_steps": 60}  # 3 increments of 62 macro steps (at 32 a scene could end
+# before the other one's first checkpoint once the kernels got faster: 1 run in 7 failed)
 CONFIG = {"reference": "config/reference/silicon.yaml", "potential": "config/potentials/paper_table2.tersoff",
           "targets": {"source": "tabulated"},
           "dem": {"seed": 2, "checkpoint_every": 5, "sample": {"cells": 1, "fmax_eV_A": 1e-6},
@@ -101,4 +102,4 @@ def test_killed_snakemake_leaves_no_running_job_and_the_documented_command_recov
         log = (tmp_path / "results" / "logs" / f"dem_{s}.log").read_text()
         step = [int(m) for m in re.findall(r"resuming from \S+ at macro step (\d+)", log)]
         assert len(step) == 1 and step[0] == summary["resumed_from_step"] > 0  # not started afresh
-        assert summary["macro_steps"] == 3 * 32
+        assert summary["macro_steps"] == 3 * (SCENE["deform_steps"] + SCENE["stabilize_steps"])
