@@ -77,6 +77,18 @@ def _solve_sym3(a, b, x):
 
 
 @nb.njit(cache=True)
+def _pk2_voigt(finv, virial, v0, out_s):
+    # S = F⁻¹ τ F⁻ᵀ / v0 (τ the virial) in Voigt order
+    for m in range(6):
+        i, j = _VOIGT_I[m], _VOIGT_J[m]
+        t = 0.0
+        for k in range(3):
+            for q in range(3):
+                t += finv[i, k] * virial[k, q] * finv[j, q]
+        out_s[m] = t / v0
+
+
+@nb.njit(cache=True)
 def _site_gradient(f, forces, v0, out):
     # −Fᵀ f₂ / v0: ∂W/∂u of the second site (forces[1]) in the reference frame
     for i in range(3):
@@ -98,16 +110,7 @@ def strain_state(p, a0, sites, cell, count, nbr_j, nbr_shift, v, u, out_s, out_d
     energy_forces_virial(pos_f, cell_f, count, nbr_j, nbr_shift, p, forces, virial)
     v0 = a0 ** 3 / 4.0
     _upper_inverse(f, finv)  # f is the upper-triangular stretch
-    s = np.zeros((3, 3))
-    for i in range(3):
-        for j in range(3):
-            t = 0.0
-            for k in range(3):
-                for q in range(3):
-                    t += finv[i, k] * virial[k, q] * finv[j, q]
-            s[i, j] = t / v0
-    out_s[0], out_s[1], out_s[2] = s[0, 0], s[1, 1], s[2, 2]
-    out_s[3], out_s[4], out_s[5] = s[1, 2], s[0, 2], s[0, 1]
+    _pk2_voigt(finv, virial, v0, out_s)
     _site_gradient(f, forces, v0, out_du)
 
 
@@ -254,15 +257,8 @@ def _cell_state(p, sites, u, f, finv, v0, count, nbr_j, nbr_shift, pos, cf, forc
         forces[1, i] *= 2.0
         for j in range(3):
             virial[i, j] *= 2.0
-    for m in range(6):  # S = F⁻¹ τ F⁻ᵀ / v0 in Voigt order
-        i, j = _VOIGT_I[m], _VOIGT_J[m]
-        t = 0.0
-        for k in range(3):
-            for q in range(3):
-                t += finv[i, k] * virial[k, q] * finv[j, q]
-        out_s[m] = t / v0
-    for i in range(3):
-        out_du[i] = -(f[0, i] * forces[1, 0] + f[1, i] * forces[1, 1] + f[2, i] * forces[1, 2]) / v0
+    _pk2_voigt(finv, virial, v0, out_s)
+    _site_gradient(f, forces, v0, out_du)
 
 
 @nb.njit(cache=True)
