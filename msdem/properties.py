@@ -193,8 +193,11 @@ def finite_difference_properties(energy_per_atom, a_A: float, step: float = 1e-3
     }
 
 
-def relax_positions(energy_forces, positions, fmax_eV_A: float = 1e-10, max_iter: int = 2000) -> np.ndarray:
-    """Minimize the energy over atom positions at fixed cell (L-BFGS, atom 0 held against drift)."""
+def relax_positions(energy_forces, positions, fmax_eV_A: float = 1e-10, max_iter: int = 2000,
+                    max_shift_A: float | None = None) -> np.ndarray:
+    """Minimize the energy over atom positions at fixed cell (L-BFGS, atom 0 held against drift).
+    `max_shift_A`: an iterate that carries an atom farther than this from `positions` raises RuntimeError
+    (the structure has left its start's basin; line-search trials are not iterates and may go farther)."""
     from scipy.optimize import minimize
 
     x0 = np.asarray(positions, float)
@@ -205,7 +208,12 @@ def relax_positions(energy_forces, positions, fmax_eV_A: float = 1e-10, max_iter
         e, f = energy_forces(pos)
         return e, -f[1:].ravel()
 
-    res = minimize(fun, x0[1:].ravel(), jac=True, method="L-BFGS-B",
+    def guard(xk):
+        shift = float(np.sqrt(np.max(np.sum((xk.reshape(-1, 3) - x0[1:]) ** 2, axis=1))))
+        if shift > max_shift_A:
+            raise RuntimeError(f"relaxation left its start: an atom {shift:.3g} Å away (limit {max_shift_A:g} Å)")
+
+    res = minimize(fun, x0[1:].ravel(), jac=True, method="L-BFGS-B", callback=guard if max_shift_A else None,
                    options={"maxiter": max_iter, "gtol": fmax_eV_A, "ftol": 1e-16, "maxcor": 30})
     out = x0.copy()
     out[1:] = res.x.reshape(-1, 3)

@@ -132,6 +132,8 @@ class HeldOut:
         # None: the vacancy relaxes up to 5000 iterations; a number: at most that many, and a relaxation left
         # above 1e-4 eV/Å raises (the trade-off front's trial points: msdem.fit.pareto.pareto_front)
         self.vacancy_max_iter = None
+        # None: no limit; a number (Å): an iterate that moves an atom farther from the warm start raises (the front)
+        self.vacancy_max_shift_A = None
 
     # -- relaxations (numba), warm-started from `state` ----------------------------------------
     def _relax(self, params, state: dict) -> dict:
@@ -187,7 +189,8 @@ class HeldOut:
         if start is None:
             start = np.delete(pos, 0, 0) + 0.02 * np.random.default_rng(1).normal(size=(len(pos) - 1, 3))
         relaxed = relax_positions(lambda x: eng.compute(x, cell)[:2], start, fmax_eV_A=1e-5,
-                                  max_iter=self.vacancy_max_iter or 5000)
+                                  max_iter=self.vacancy_max_iter or 5000,
+                                  max_shift_A=self.vacancy_max_shift_A if "vacancy" in state else None)
         if self.vacancy_max_iter is not None:  # a runaway (the vacancy far from its warm start) is refused
             force = float(np.max(np.abs(eng.compute(relaxed, cell)[1][1:])))
             if force > 1e-4:

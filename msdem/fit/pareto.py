@@ -100,6 +100,12 @@ class _Objective:
 
 #: the trade-off front's cap on a trial point's vacancy relaxation (msdem.fit.heldout.HeldOut.vacancy_max_iter)
 FRONT_VACANCY_MAX_ITER = 500
+#: ... and on how far an iterate may carry an atom from the weight's relaxed vacancy (HeldOut.vacancy_max_shift_A),
+#: a third of the bond length: the accepted trial points move their atoms a median 4e-4 Å and a 90th
+#: percentile 0.03 Å from it, while every relaxation that passed 1 Å (24 of 462 on the default front) was a
+#: collapse that ran on to 9-1800 Å and the 500-iteration cap, at 2-9 ms a force call among 20-70 neighbours
+#: (46 s of the front's 80)
+FRONT_VACANCY_MAX_SHIFT_A = 0.8
 
 
 def hold_a0(loss, cons, u, tol: float = 1e-12, max_iter: int = 20):
@@ -152,8 +158,10 @@ def pareto_front(loss, heldout, u0, weights, *, max_iter: int, grad_weight: floa
     bounds = loss.u_bounds()
     # a trial point whose vacancy does not relax in 500 iterations from the weight's start state is rejected:
     # the walked fit's relaxations take a median 10 and a 90th percentile 30, while one in 150 trial points ran
-    # to the 5000-iteration limit (15 s each: with the curve entries, most of the front's time)
+    # to the 5000-iteration limit (15 s each: with the curve entries, most of the front's time); and one whose
+    # vacancy iterates carry an atom past FRONT_VACANCY_MAX_SHIFT_A from that state is rejected as soon as they do
     heldout.vacancy_max_iter = FRONT_VACANCY_MAX_ITER
+    heldout.vacancy_max_shift_A = FRONT_VACANCY_MAX_SHIFT_A
     for w in weights:
         t0 = time.perf_counter()
         prev = front[-1]
@@ -178,7 +186,7 @@ def pareto_front(loss, heldout, u0, weights, *, max_iter: int, grad_weight: floa
         p = front[-1]
         log.info("weight %.3g: target RMS %.4f, held-out score %.4f (%d evaluations, %.1f s; %s)", w,
                  p["target_rms_rel"], p["heldout_score"], obj.evaluations, p["wall_s"], message)
-    heldout.vacancy_max_iter = None
+    heldout.vacancy_max_iter = heldout.vacancy_max_shift_A = None
     return front
 
 

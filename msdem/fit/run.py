@@ -170,6 +170,9 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_f
 
         def find_degeneracies():  # of the functional form (any point shows them): beside the walks
             degeneracies.extend(structural_degeneracies(loss.params_of_u(kept[0]["u"]), names=tuple(FREE_DEFAULT)))
+            # and what this process calls after them, compiled (report_jit) or loaded (jacobian_jit) meanwhile:
+            # after the walks it ran alone on one core of two for 11 s of a cold fit (measured)
+            loss.compile(("report_jit", "jacobian_jit"), u_any)
 
         if fit["manifold"]["candidates"] > 0:
             kept, walks = _second_stage(spec, fit, loss, kept, pool, beside=find_degeneracies)

@@ -160,10 +160,39 @@ def samples_section(scenes: dict) -> str:
     return "\n".join(ln) + "\n"
 
 
+def _wave_figures(n, s, nc, result, finite_row, reference_m_s, outdir) -> list[str]:
+    """A wave scene's figures: a single-crystal shock's own (finite_row) or the speed against
+    `reference_m_s`, then the velocity on the body at the snapshots (Figs 5–7)."""
+    if finite_row is not None:  # a single-crystal shock: its own speeds, not the polycrystal's
+        out = [fs.fig_shock(n, result, finite_row, outdir)[0],
+               _fig_wave(n, s, nc, result["rankine_hugoniot_m_s"], outdir,
+                         ("Rankine–Hugoniot", "small strain", result["linear_m_s"]))]
+    else:
+        out = [_fig_wave(n, s, nc, reference_m_s, outdir)]
+    field = fields.fig_field(n, s, nc, outdir)
+    return out + ([field] if field else [])
+
+
+def _figure_pool(workers: int):
+    """Processes for figures: forked where the platform can (they inherit matplotlib, imported), else spawned."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # noqa: F401  - imported before the fork
+
+    method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+    return ProcessPoolExecutor(workers, mp_context=mp.get_context(method))
+
+
 def build_report(targets_path, fit_path, properties_path, reference_path, scene_dirs, outdir,
                  rule_times=(), convergence_png=None, stability_md=None,
                  numerics_json=None, time_vs_error_json=None, fit_extras_path=None,
-                 pareto_json=None) -> dict:
+                 pareto_json=None, workers: int = 1) -> dict:
+    """report.md, report_page.html, summary.json and the figures in `outdir`; `workers` > 1: the waves'
+    figures drawn in workers − 1 processes beside this one (the same files)."""
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     targets = _load(targets_path)["values"]
@@ -222,6 +251,11 @@ def build_report(targets_path, fit_path, properties_path, reference_path, scene_
             row.update(poly_shock_row(s))  # a polycrystal wave's static reference (msdem/report/poly_shock.py)
         results[n] = row
     figures = []
+    # the waves' figures (over half the report's time), in `workers` processes while this one draws the rest
+    waves = [(n, s, nc, results[n], finite.get(n), macro["sound_speed_m_s"][s["kind"]]["value"]
+              if n not in finite else None, outdir) for n, (s, nc) in scenes.items() if s["kind"] != "tension"]
+    pool = _figure_pool(workers - 1) if workers > 1 and waves else None
+    wave_figures = [pool.submit(_wave_figures, *w) for w in waves] if pool else None
     tension_scenes = {n: v for n, v in scenes.items() if v[0]["kind"] == "tension" and n not in finite
                       and "thermal" not in v[0]}
     if tension_scenes:
@@ -235,16 +269,6 @@ def build_report(targets_path, fit_path, properties_path, reference_path, scene_
     poly_finite = {n: s for n, (s, _) in scenes.items() if pf.is_finite_polycrystal(s)}
     if poly_finite:  # the polycrystal beyond linearity, beside the single crystals (issue 18)
         figures.append(pf.fig_finite_polycrystal(poly_finite, {n: scenes[n][0] for n in crystal}, outdir))
-    for n, (s, nc) in scenes.items():
-        if s["kind"] != "tension":
-            if n in finite:  # a single-crystal shock: its own speeds, not the polycrystal's
-                figures.append(fs.fig_shock(n, results[n], finite[n], outdir)[0])
-                figures.append(_fig_wave(n, s, nc, results[n]["rankine_hugoniot_m_s"], outdir,
-                                         ("Rankine–Hugoniot", "small strain", results[n]["linear_m_s"])))
-            else:
-                figures.append(_fig_wave(n, s, nc, macro["sound_speed_m_s"][s["kind"]]["value"], outdir))
-            field = fields.fig_field(n, s, nc, outdir)  # the velocity on the body at the snapshots (Figs 5–7)
-            figures += [field] if field else []
     if convergence_png:
         atomic_copy(convergence_png, outdir / "convergence.png")
         figures.append("convergence.png")
@@ -275,6 +299,15 @@ def build_report(targets_path, fit_path, properties_path, reference_path, scene_
         summary["thermal"] = thermal_rows
     if not_held:
         summary["thermal_not_held"] = {n: s["not_held"] for n, s in not_held.items()}
+    if pool:
+        try:
+            for f in wave_figures:
+                figures += f.result()
+        finally:
+            pool.shutdown(cancel_futures=True)
+    else:
+        for w in waves:
+            figures += _wave_figures(*w)
     atomic_write_json(outdir / "summary.json", summary)
     text = _markdown(summary, targets, fit, props, paper_calc, macro, theory, figures,
                      fs.markdown({n: results[n] for n in finite}, finite), poly_finite)

@@ -22,6 +22,7 @@ def register(sub) -> None:
                    help="time_vs_error.json of benchmarks/time_vs_error.py, included when given")
     p.add_argument("--pareto", default=None, help="results/fit/pareto.json (the trade-off front of the fit section)")
     p.add_argument("--outdir", required=True)
+    p.add_argument("--threads", type=int, default=1, help="processes drawing figures (the waves' beside the rest)")
     p.set_defaults(func=_cmd_report)
 
     p = sub.add_parser("regress", help="compare a summary.json with a baseline (CI regression report)")
@@ -45,7 +46,7 @@ def _cmd_report(a) -> int:
     from msdem.report.build import build_report
 
     build_report(a.targets, a.fit, a.properties, a.reference, a.scenes, a.outdir, a.rule_times, a.convergence,
-                 a.stability, a.numerics, a.time_vs_error, a.fit_extras, a.pareto)
+                 a.stability, a.numerics, a.time_vs_error, a.fit_extras, a.pareto, workers=a.threads)
     return 0
 
 

@@ -211,3 +211,40 @@ def test_capped_vacancy_relaxation_refuses_a_runaway():
         ho.evaluate(PAPER_TABLE2)  # from the perturbed cold start: two iterations are not enough
     ho.vacancy_max_iter = 500
     assert ho.evaluate(PAPER_TABLE2, state)[0] == pytest.approx(h, rel=1e-9)
+
+
+def test_relaxation_that_leaves_its_start_is_refused():
+    """relax_positions(max_shift_A): an iterate farther than the limit from the start raises, a relaxation
+    that stays within it gives the unguarded result bit for bit (line-search trials are not iterates)."""
+    from msdem.properties import relax_positions
+
+    x0 = np.zeros((3, 3))
+    far = np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, -1.5, 0.5]])  # the minimum, 2 Å from the start
+
+    def well(x):
+        d = x - far
+        return 0.5 * float(np.sum(d * d)), -d
+
+    free = relax_positions(well, x0, fmax_eV_A=1e-8)
+    assert np.allclose(free, far, atol=1e-7)
+    with pytest.raises(RuntimeError, match="left its start"):
+        relax_positions(well, x0, fmax_eV_A=1e-8, max_shift_A=0.8)
+    assert np.array_equal(relax_positions(well, x0, fmax_eV_A=1e-8, max_shift_A=2.5), free)
+
+
+def test_front_vacancy_guard_refuses_a_far_relaxation_and_keeps_a_near_one():
+    """HeldOut.vacancy_max_shift_A (the front's guard): a warm start whose relaxation moves an atom farther than
+    the limit raises, one within it scores as unguarded; the cold start (no state) is never guarded."""
+    a0 = equilibrium_lattice_constant(PAPER_TABLE2)
+    ho = HeldOut(REF, a0)
+    h, _, _, state = ho.evaluate(PAPER_TABLE2)
+    other = dataclasses.replace(PAPER_TABLE2, lam2=PAPER_TABLE2.lam2 * 1.01)
+    h_other = ho.evaluate(other, state)[0]
+    moved = float(np.max(np.linalg.norm(ho.evaluate(other, state)[3]["vacancy"] - state["vacancy"], axis=1)))
+    assert moved > 1e-3
+    ho.vacancy_max_shift_A = 0.5 * moved
+    with pytest.raises(RuntimeError, match="left its start"):
+        ho.evaluate(other, state)
+    ho.vacancy_max_shift_A = 0.8
+    assert ho.evaluate(other, state)[0] == h_other
+    assert ho.evaluate(PAPER_TABLE2)[0] == pytest.approx(h, rel=1e-9)  # no state: the guard does not apply

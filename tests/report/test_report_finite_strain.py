@@ -104,11 +104,22 @@ def hugoniot_by_roots(v):
     return float(max(r.real for r in roots if abs(r.imag) < 1e-12 and -0.1 < r.real < 0))
 
 
-def _build(tmp, dirs):
+def _build(tmp, dirs, out="out", workers=1):
     from msdem.report.build import build_report
 
     return build_report(tmp / "targets.json", tmp / "fit.json", tmp / "props.json", "config/reference/silicon.yaml",
-                        dirs, tmp / "out")
+                        dirs, tmp / out, workers=workers)
+
+
+def test_report_drawn_by_two_processes_is_the_one_drawn_by_one(tmp_path, plate_run):
+    """`msdem report --threads 2` (the waves' figures in a second process): the same files, byte for byte."""
+    dirs = _write_run(tmp_path, plate_run)
+    one, two = _build(tmp_path, dirs, "one"), _build(tmp_path, dirs, "two", workers=2)
+    assert one == two
+    names = sorted(f.name for f in (tmp_path / "one").iterdir())
+    assert names == sorted(f.name for f in (tmp_path / "two").iterdir()) and "field_plate.png" in names
+    for name in names:
+        assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes(), name
 
 
 def test_report_has_the_finite_strain_sections_figures_and_summary_keys(tmp_path, plate_run):

@@ -52,10 +52,11 @@ rule report:
         "results/logs/report.log",
     conda:
         ENV
+    threads: config["threads"]  # the waves' figures beside the rest: the last job, alone (measured 12 s on one core)
     params:
         scene_dirs=scene_dirs,
     shell:
-        "msdem report --targets {input.targets} --fit {input.fit} --properties {input.properties} "
+        "msdem report --threads {threads} --targets {input.targets} --fit {input.fit} --properties {input.properties} "
         "--reference {input.reference} --scenes {params.scene_dirs} --convergence {input.convergence} "
         "--fit-extras {input.fit_extras} "
         "--stability {input.stability} --numerics {input.numerics} --pareto {input.pareto} --rule-times {input.rule_times} "
