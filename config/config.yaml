@@ -23,16 +23,20 @@ dem:
   sample: {cells: 1, fmax_eV_A: 1.0e-4}
   coupling: {mode: full}
   scenes:   # the paper's six first (priority >= 1; the longest first: tension_3072, then shear and rod, so
-            # the 1-thread scenes pack well on two cores), then the finite-strain scenes of issues 17 and 18
-    tension_384:       {kind: tension, cells: [4, 4, 4], size_nm: [40, 40, 40], priority: 1}
-    tension_384_large: {kind: tension, cells: [4, 4, 4], size_nm: [80, 80, 80], priority: 1}
-    tension_3072:      {kind: tension, cells: [8, 8, 8], size_nm: [80, 80, 80], priority: 3}   # the longest first
-    plate: {kind: plate, cells: [40, 4, 4], size_nm: [400, 40, 40], ramp_elements: 12, priority: 1}
-    rod:   {kind: rod,   cells: [40, 4, 4], size_nm: [400, 40, 40], ramp_elements: 20, priority: 2}
-    shear: {kind: shear, cells: [40, 4, 4], size_nm: [400, 40, 40], ramp_elements: 12, priority: 2}
+            # the 1-thread scenes pack well on two cores), then the finite-strain scenes of issues 17 and 18.
+            # The 0 K scenes run the shared response database (dem.coupling shared, tol 1e-3 of the element's
+            # stress): against full coupling at these settings (measured on the selected set, one run each) E, nu
+            # and the wave speeds moved by 2e-5 to 2.1e-4 relative, at 1/1.7 to 1/4.5 of the scene's time; full
+            # coupling (config/reference_run.yaml, config/ci.yaml) relaxes every sample every step
+    tension_384:       {kind: tension, cells: [4, 4, 4], size_nm: [40, 40, 40], priority: 1, coupling_mode: shared, coupling_tol: 1.0e-3}
+    tension_384_large: {kind: tension, cells: [4, 4, 4], size_nm: [80, 80, 80], priority: 1, coupling_mode: shared, coupling_tol: 1.0e-3}
+    tension_3072:      {kind: tension, cells: [8, 8, 8], size_nm: [80, 80, 80], priority: 3, coupling_mode: shared, coupling_tol: 1.0e-3}   # the longest first
+    plate: {kind: plate, cells: [40, 4, 4], size_nm: [400, 40, 40], ramp_elements: 12, priority: 1, coupling_mode: shared, coupling_tol: 1.0e-3}
+    rod:   {kind: rod,   cells: [40, 4, 4], size_nm: [400, 40, 40], ramp_elements: 20, priority: 2, coupling_mode: shared, coupling_tol: 1.0e-3}
+    shear: {kind: shear, cells: [40, 4, 4], size_nm: [400, 40, 40], ramp_elements: 12, priority: 2, coupling_mode: shared, coupling_tol: 1.0e-3}
     # single crystal, x along [100] (issue 17): finite-strain uniaxial stress to +8 % against LAMMPS, and a
     # 300 m/s plate shock against Rankine-Hugoniot (a single crystal's plane wave is 1-D: a thin mesh suffices)
-    crystal_tension_100: {kind: tension, cells: [2, 2, 2], size_nm: [20, 20, 20], grains: single, orientation: [1, 0, 0], path: monotonic, strain_max: 0.08, increments: 8}
+    crystal_tension_100: {kind: tension, cells: [2, 2, 2], size_nm: [20, 20, 20], grains: single, orientation: [1, 0, 0], path: monotonic, strain_max: 0.08, increments: 8, coupling_mode: shared, coupling_tol: 1.0e-3}
     # issue 30: single-crystal [100] plate waves judged against the exact 1-D solution of the LAMMPS curve
     # (summary exact_wave). Both run at 0.9-0.92 of the exact stability limit (dt_limit: eigenvalue, h/c_L on
     # this 1-D mesh: Courant number 0.9-0.92, where the altitude estimate gives 0.32 at dt_safety 0.5), which
@@ -43,7 +47,7 @@ dem:
     # ramp is absorbed by 3.10 um, the shock runs on to the last probe at 4.2 um (4 probes), judged against
     # Rankine-Hugoniot; its levels over its simple-wave phase (2 ramp lengths to X*/3), the linear law there
     # within 0.07 % (a 3-element ramp at Courant 0.32 gave +0.19/-0.44/-0.89 %: msdem/scenes/wave_compare.py).
-    wave_100: {kind: plate, cells: [80, 1, 1], size_nm: [800, 10, 10], grains: single, orientation: [1, 0, 0], velocity_m_s: 300, ramp_elements: 36, dt_limit: eigenvalue, dt_safety: 0.9}
+    wave_100: {kind: plate, cells: [80, 1, 1], size_nm: [800, 10, 10], grains: single, orientation: [1, 0, 0], velocity_m_s: 300, ramp_elements: 36, dt_limit: eigenvalue, dt_safety: 0.9, coupling_mode: shared, coupling_tol: 1.0e-3}
     shock_100: {kind: plate, cells: [560, 1, 1], size_nm: [5600, 10, 10], grains: single, orientation: [1, 0, 0], velocity_m_s: 300, ramp_elements: 12, potential: paper, dt_limit: eigenvalue, dt_safety: 0.92, coupling_mode: shared, coupling_tol: 3.0e-3}
     # The finite-strain scenes below couple through the shared response database (issue 34): tol 1e-3
     # for the tensions (3e-3 let the quasi-static loop circle on its piecewise law: 5600 macro steps

@@ -43,8 +43,11 @@ def register(sub) -> None:
 
 
 def _cmd_report(a) -> int:
+    from msdem.errors import InputError
     from msdem.report.build import build_report
 
+    if a.threads < 1:
+        raise InputError(f"report --threads {a.threads}: expected a process count >= 1")
     build_report(a.targets, a.fit, a.properties, a.reference, a.scenes, a.outdir, a.rule_times, a.convergence,
                  a.stability, a.numerics, a.time_vs_error, a.fit_extras, a.pareto, workers=a.threads)
     return 0

@@ -206,6 +206,7 @@ NOT_MIRRORS = {
     ("fit-starts", "--threads"): "execution: Snakemake's {threads} (None: the config's fit.workers)",
     ("dem-scene", "--threads"): "execution: Snakemake's {threads} (None: the config's dem.threads)",
     ("dem-compile", "--threads"): "execution: Snakemake's {threads}",
+    ("report", "--threads"): "execution: Snakemake's {threads} (processes drawing the figures; the same files)",
     ("stability-md", "--cells"): "the MD cube's edge in unit cells, not the DEM sample's dem.sample.cells",
     ("stability-phonons", "--points"): "q-points per band segment, not fit.pareto.points",
     ("stability-phonons", "--mesh"): "the phonon q-mesh, not the DFT FFT mesh targets.pyscf.mesh",
