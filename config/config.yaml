@@ -25,9 +25,9 @@ dem:
   scenes:   # the paper's six first (priority >= 1; the longest first: tension_3072, then shear and rod, so
             # the 1-thread scenes pack well on two cores), then the finite-strain scenes of issues 17 and 18.
             # The 0 K scenes run the shared response database (dem.coupling shared, tol 1e-3 of the element's
-            # stress): against full coupling at these settings (measured on the selected set, one run each) E, nu
-            # and the wave speeds moved by 2e-5 to 2.1e-4 relative, at 1/1.7 to 1/4.5 of the scene's time; full
-            # coupling (config/reference_run.yaml, config/ci.yaml) relaxes every sample every step
+            # stress): against full coupling at these settings, benchmarks/scene_modes.py (docs/performance.md)
+            # measured their E, nu and wave speeds within a few 1e-4 relative at a fraction of the time; full
+            # coupling (config/reference_run.yaml, config/ci.yaml, tension_poly6_0K) relaxes every sample every step
     tension_384:       {kind: tension, cells: [4, 4, 4], size_nm: [40, 40, 40], priority: 1, coupling_mode: shared, coupling_tol: 1.0e-3}
     tension_384_large: {kind: tension, cells: [4, 4, 4], size_nm: [80, 80, 80], priority: 1, coupling_mode: shared, coupling_tol: 1.0e-3}
     tension_3072:      {kind: tension, cells: [8, 8, 8], size_nm: [80, 80, 80], priority: 3, coupling_mode: shared, coupling_tol: 1.0e-3}   # the longest first

@@ -197,17 +197,12 @@ def independent_record(params, targets: dict, reference: dict, fd_step: float = 
     targets at a* by central differences of the numba kernel (eq. 16, Richardson-extrapolated), the held-out quantities at the
     set's own a0 (global volume scans, relaxed vacancy), the score as msdem.stability.transferability."""
     from msdem.crystal import PRIM_CELL, PRIM_SITES
-    from msdem.properties import equilibrium_lattice_constant, finite_difference_properties, numba_energy_per_atom
+    from msdem.properties import equilibrium_lattice_constant, richardson_properties
     from msdem.stability import transferability as tr
     from msdem.tersoff.kernel import TersoffNumba
 
     a_star = float(targets["a0"])
-    energy = numba_energy_per_atom(params, a_star)
-    # eq. 16 at steps 2h and h, Richardson-extrapolated: the O(h²) truncation (1.5e-5 in the RMS at
-    # h = 1e-3, measured on an exact fit) cancels; O(h⁴) and round-off remain (INDEPENDENT_TOL)
-    coarse = finite_difference_properties(energy, a_star, 2.0 * fd_step)
-    fine = finite_difference_properties(energy, a_star, fd_step)
-    fd = {k: (4.0 * fine[k] - coarse[k]) / 3.0 for k in PROPERTY_KEYS7}
+    fd = richardson_properties(params, a_star, fd_step)  # eq. 16, Richardson-extrapolated (INDEPENDENT_TOL)
     rel = {k: (fd[k] - targets[k]) / targets[k] for k in PROPERTY_KEYS7}
     a0 = equilibrium_lattice_constant(params)
     e_d = TersoffNumba(params).compute(a0 * PRIM_SITES, a0 * PRIM_CELL)[0] / 2.0

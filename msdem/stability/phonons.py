@@ -18,7 +18,9 @@ negative number. Checks and their defaults:
                                 as weak as C44 = -1 GPa gives about -0.1 THz one tenth of the way
                                 to X, so -0.05 THz separates noise from instability.
     Born criteria (cubic)       C11 - C12 > 0, C11 + 2 C12 > 0, C44 > 0 (relaxed C44), from
-                                `msdem.properties.diamond_properties` (exact JAX derivatives).
+                                the paper's eq. 16 on the numba kernel, Richardson-extrapolated
+                                (`msdem.properties.richardson_properties`; the exact JAX constants
+                                to a few 1e-10).
                                 The long-wavelength limit of the phonon check, stated directly,
                                 so a rejection names the elastic constant.
 
@@ -65,7 +67,7 @@ class PhononSettings:
     points_per_segment: int = 51
     mesh: int = 8  # 0: no mesh check
     min_frequency_THz: float = -0.05
-    born: bool = True  # check the Born criteria with diamond_properties (JAX, ~15 s)
+    born: bool = True  # check the Born criteria with richardson_properties (eq. 16, numba, under a second)
 
     def validate(self) -> "PhononSettings":
         if self.supercell < 1 or self.points_per_segment < 2 or self.mesh < 0:
@@ -305,11 +307,14 @@ def phonon_check(params, settings: PhononSettings = PhononSettings(), name: str 
 
 
 def born_checks(params, measured: dict, checks: dict) -> None:
-    """Born's criteria of a cubic crystal from the exact elastic constants (GPa)."""
-    from msdem.properties import PROPERTY_KEYS, diamond_properties
+    """Born's criteria of a cubic crystal from its elastic constants (GPa) at its own a0: the paper's eq. 16
+    on the numba kernel, Richardson-extrapolated (msdem.properties.richardson_properties: no JAX, whose import,
+    tracing and compilation were 8 of a check's 14 s; within a few 1e-10 of the exact constants, tested)."""
+    from msdem.properties import PROPERTY_KEYS, equilibrium_lattice_constant, richardson_properties
 
     try:
-        props = diamond_properties(params)
+        a0 = equilibrium_lattice_constant(params)
+        props = {"a0": a0, **richardson_properties(params, a0)}
     except InputError as exc:
         checks["born"] = check(None, None, False, f"elastic constants unavailable: {exc}")
         return

@@ -1,7 +1,7 @@
 """The winner's diamond properties (results/properties/best.json, `msdem stability-properties`) from
 the screen's own phonon record, which computed them for Born's criteria: the JSON
-`msdem properties <winner> --output` writes (msdem.properties.properties_record), without running
-JAX again after the screen."""
+`msdem properties <winner> --output` writes (msdem.properties.properties_record), its constants by the
+paper's eq. 16 on the numba kernel (Richardson: the exact ones to ~1e-9), without running JAX after the fit."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from msdem.stability.records import collect_records
 
 
 def winner_properties(summary_json, run_paths, output) -> dict:
-    """results/properties/best.json from the screen's own record of the winner: the exact diamond
-    properties (`msdem properties`, PROPERTY_KEYS) its phonon run computed for Born's criteria from
+    """results/properties/best.json from the screen's own record of the winner: the diamond
+    properties (`msdem properties`' PROPERTY_KEYS, by eq. 16) its phonon run computed for Born's criteria from
     the .tersoff text that became the winner's potential, so JAX does not run again after the
     screen; the JSON `msdem properties <winner> --output` writes. Refused when the record's
     parameters are not the winner potential's."""

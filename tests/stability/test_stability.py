@@ -520,8 +520,10 @@ def test_lazy_select_reports_the_paper_set_as_rejected_statically_and_refuses_a_
 
 
 def test_winner_properties_are_msdem_properties_of_the_winner(tmp_path):
-    """results/properties/best.json copied from the winner's phonon record (rule properties_best)
-    is what `msdem properties <winner> --output` writes; a record of other parameters is refused."""
+    """results/properties/best.json copied from the winner's phonon record (rule properties_best) is what
+    `msdem properties <winner> --output` writes, its constants by the screen's eq. 16 (Richardson, numba)
+    instead of JAX's exact derivatives: a0 and Ec the same to round-off, the constants within the differences'
+    round-off (4 ε |E| / (h² E″) ~ 1e-8 at h = 1e-3; they agree to 3e-9 here); a record of other parameters is refused."""
     from msdem.cli import main
     from msdem.errors import InputError
     from msdem.stability.phonons import PhononSettings, phonon_check
@@ -540,7 +542,15 @@ def test_winner_properties_are_msdem_properties_of_the_winner(tmp_path):
     summary.write_text(json.dumps({"winner": "cand01", "output_potential": str(winner)}))
     got = winner_properties(summary, [runs], tmp_path / "best.json")
     assert main(["properties", str(winner), "--output", str(tmp_path / "direct.json")]) == 0
-    assert json.loads((tmp_path / "best.json").read_text()) == json.loads((tmp_path / "direct.json").read_text()) == got
+    best, direct = json.loads((tmp_path / "best.json").read_text()), json.loads((tmp_path / "direct.json").read_text())
+    assert best == got and set(best) == set(direct)
+    for k, v in direct.items():
+        if k in ("a0", "a_eval", "Ec"):
+            assert best[k] == pytest.approx(v, rel=1e-14, abs=0), k
+        elif k == "potential":
+            assert best[k] == v
+        else:
+            assert best[k] == pytest.approx(v, rel=1e-8, abs=0), k
     summary.write_text(json.dumps({"winner": "cand00", "output_potential": str(winner)}))
     with pytest.raises(InputError, match="not those of the winner's potential"):
         winner_properties(summary, [runs], tmp_path / "wrong.json")

@@ -1,7 +1,8 @@
 rule properties_best:
     """Diamond properties of the screen's winner: the constants the scenes and the report read, as
-    `msdem properties` gives them, copied from the winner's phonon record (computed there for Born's
-    criteria; recomputing them here cost 12 s of JAX on the critical path)."""
+    `msdem properties` gives them (by eq. 16 on the numba kernel: JAX's exact values to ~1e-9), copied from
+    the winner's phonon record (computed there for Born's criteria; recomputing them here cost 12 s of JAX
+    on the critical path)."""
     input:
         summary="results/stability/summary.json",
         potential="results/stability/best.tersoff",
