@@ -364,3 +364,31 @@ def test_committed_record_replays_from_its_points_at_the_default_settings(tmp_pa
     tr = rec.get("stress_validation", {}).get("time_reversal_vs_full_mesh", {})
     assert rec["cost"]["scf_used"] == sum(len(p) for p in rec["points"].values()) + len(tr.get("points", {}))
     assert abs(rec["reference"]["pressure_GPa"]) <= st["p_tol_GPa"]
+
+
+def test_the_committed_scf_cache_holds_the_records_own_points():
+    """config/reference/pyscf_cache (rule nonlinear_references' cache, committed so that a fresh clone resumes):
+    every point of the committed record is in the cache of its mesh with the same energy, stress and cost, under
+    the header the StressRunner of config/dft.yaml's setting writes (else a resumed run would start afresh)."""
+    import hashlib
+
+    from msdem.targets.nonlinear_dft import CACHE_FORMAT
+
+    rec = json.loads(open("config/reference/silicon_nonlinear_pyscf.json").read())
+    val = rec["stress_validation"]["time_reversal_vs_full_mesh"]
+    meshes = {**rec["points"], f"k{val['kmesh'][0]}": val["points"]}
+    files = {}
+    for path in sorted(Path("config/reference/pyscf_cache").glob("nonlinear_k*.json")):
+        data = json.loads(path.read_text())
+        head = data["header"]
+        assert head["format"] == CACHE_FORMAT and head["xc"] == rec["settings"]["xc"]
+        assert head["ke_cutoff_Ha"] == rec["settings"]["ke_cutoff_Ha"] and head["conv_tol"] == rec["settings"]["conv_tol_Ha"]
+        digest = hashlib.sha256(json.dumps(head, sort_keys=True).encode()).hexdigest()[:10]
+        assert path.name == f"nonlinear_k{head['kmesh'][0]}_{digest}.json"
+        files[f"k{head['kmesh'][0]}"] = data["entries"]
+    assert set(meshes) <= set(files)
+    for mesh, points in meshes.items():
+        for key, e in points.items():
+            c = files[mesh][key]
+            assert (c["energy_eV"], c["stress_GPa"], c["wall_s"], c["cpu_s"]) == (
+                e["energy_eV"], e["stress_GPa"], e["wall_s"], e["cpu_s"]), (mesh, key)

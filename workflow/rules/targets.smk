@@ -46,7 +46,9 @@ rule nonlinear_references:
     and the (n − 2)³ check mesh (msdem/targets/nonlinear_dft.py): the DFT record beside experiment,
     committed as config/reference/silicon_nonlinear_pyscf.json (its `cost`: SCF count, wall and CPU
     seconds). One PySCF thread; every SCF is cached, so an interrupted run resumes, and the record is
-    rewritten after each part. Not in `all`: `snakemake --cores 1 nonlinear_references`.
+    rewritten after each part. The cache is committed (config/reference/pyscf_cache: the record's own points
+    and whatever later SCFs were committed), so a fresh clone resumes too instead of recomputing them.
+    Not in `all`: `snakemake --cores 1 nonlinear_references`.
     """
     input:
         config="config/dft.yaml",
@@ -60,5 +62,5 @@ rule nonlinear_references:
     threads: 1
     shell:
         "OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 msdem nonlinear-references "
-        "--config {input.config} --experiment {input.experiment} --cache results/dft/pyscf_cache "
+        "--config {input.config} --experiment {input.experiment} --cache config/reference/pyscf_cache "
         "--output {output} 2> {log}"
