@@ -174,8 +174,10 @@ def _wave_figures(n, s, nc, result, finite_row, reference_m_s, outdir) -> list[s
 
 
 def _figure_pool(workers: int):
-    """Processes for figures: forked where the platform can (they inherit matplotlib, imported), else spawned."""
+    """Processes for figures: forked where the platform can and no thread pool of JAX's is running in this
+    process (`msdem report` imports no JAX; a caller that did, a test session, spawns), else spawned."""
     import multiprocessing as mp
+    import sys
     from concurrent.futures import ProcessPoolExecutor
 
     import matplotlib
@@ -183,8 +185,8 @@ def _figure_pool(workers: int):
     matplotlib.use("Agg")
     import matplotlib.pyplot  # noqa: F401  - imported before the fork
 
-    method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-    return ProcessPoolExecutor(workers, mp_context=mp.get_context(method))
+    fork = "fork" in mp.get_all_start_methods() and "jax" not in sys.modules
+    return ProcessPoolExecutor(workers, mp_context=mp.get_context("fork" if fork else "spawn"))
 
 
 def build_report(targets_path, fit_path, properties_path, reference_path, scene_dirs, outdir,

@@ -242,7 +242,7 @@ def test_a_failing_report_job_keeps_the_last_good_report(tmp_path):
               "results/benchmarks/stability.json"]
     (tmp_path / "Snakefile").write_text(textwrap.dedent(f"""
         ENV = "../envs/none.yaml"
-        config.update({{"reference": "reference.yaml", "dem": {{"threads": 1}}}})  # what report.smk reads
+        config.update({{"reference": "reference.yaml", "threads": 1, "dem": {{"threads": 1}}}})  # what report.smk reads
         SCENES, CRYSTAL_SCENES = ["s1"], []
         NONLINEAR_REFERENCE, NONLINEAR_DFT = [], []
         rule_benchmarks = []
