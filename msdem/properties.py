@@ -223,7 +223,8 @@ def relax_positions(energy_forces, positions, fmax_eV_A: float = 1e-10, max_iter
 def richardson_properties(params: TersoffParams, a_A: float, step: float = 1e-3) -> dict:
     """Ec, B, C_prime, C11, C12, C44_0, C44 at lattice constant a_A by eq. 16 of the numba kernel (no JAX) at
     steps 2h and h, Richardson-extrapolated, (4 P(h) − P(2h))/3: the O(h²) truncation (1.5e-5 relative at h = 1e-3,
-    measured on an exact fit) cancels; O(h⁴) and round-off remain (a few 1e-10 relative, tests/fit/test_fit_pareto.py)."""
+    measured on an exact fit) cancels; O(h⁴) and the round-off 4ε|E|/(h²E″) remain (up to 3e-9 relative on the
+    paper's set against JAX's exact constants: tests/stability/test_stability.py)."""
     energy = numba_energy_per_atom(params, a_A)
     coarse = finite_difference_properties(energy, a_A, 2.0 * step)
     fine = finite_difference_properties(energy, a_A, step)

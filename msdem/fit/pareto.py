@@ -103,8 +103,8 @@ FRONT_VACANCY_MAX_ITER = 500
 #: ... and on how far an iterate may carry an atom from the weight's relaxed vacancy (HeldOut.vacancy_max_shift_A),
 #: a third of the bond length: the accepted trial points move their atoms a median 4e-4 Å and a 90th
 #: percentile 0.03 Å from it, while every relaxation that passed 1 Å (24 of 462 on the default front) was a
-#: collapse that ran on to 9-1800 Å and the 500-iteration cap, at 2-9 ms a force call among 20-70 neighbours
-#: (46 s of the front's 80)
+#: collapse that ran on to 9-1800 Å and the 500-iteration cap, at up to 9 ms a force call among up to 72
+#: neighbours against 0.36 ms among 4 (46 s of the front's 77: docs/data/pipeline_levers.json)
 FRONT_VACANCY_MAX_SHIFT_A = 0.8
 
 

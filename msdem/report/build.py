@@ -253,7 +253,7 @@ def build_report(targets_path, fit_path, properties_path, reference_path, scene_
             row.update(poly_shock_row(s))  # a polycrystal wave's static reference (msdem/report/poly_shock.py)
         results[n] = row
     figures = []
-    # the waves' figures (over half the report's time), in `workers` processes while this one draws the rest
+    # the waves' figures (over half the report's time), in workers − 1 processes while this one draws the rest
     waves = [(n, s, nc, results[n], finite.get(n), macro["sound_speed_m_s"][s["kind"]]["value"]
               if n not in finite else None, outdir) for n, (s, nc) in scenes.items() if s["kind"] != "tension"]
     pool = _figure_pool(workers - 1) if workers > 1 and waves else None

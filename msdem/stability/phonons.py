@@ -20,7 +20,7 @@ negative number. Checks and their defaults:
     Born criteria (cubic)       C11 - C12 > 0, C11 + 2 C12 > 0, C44 > 0 (relaxed C44), from
                                 the paper's eq. 16 on the numba kernel, Richardson-extrapolated
                                 (`msdem.properties.richardson_properties`; the exact JAX constants
-                                to a few 1e-10).
+                                to about 1e-9).
                                 The long-wavelength limit of the phonon check, stated directly,
                                 so a rejection names the elastic constant.
 
@@ -309,7 +309,7 @@ def phonon_check(params, settings: PhononSettings = PhononSettings(), name: str 
 def born_checks(params, measured: dict, checks: dict) -> None:
     """Born's criteria of a cubic crystal from its elastic constants (GPa) at its own a0: the paper's eq. 16
     on the numba kernel, Richardson-extrapolated (msdem.properties.richardson_properties: no JAX, whose import,
-    tracing and compilation were 8 of a check's 14 s; within a few 1e-10 of the exact constants, tested)."""
+    tracing and compilation were 8 of a check's 14 s; within about 1e-9 of the exact constants, tested)."""
     from msdem.properties import PROPERTY_KEYS, equilibrium_lattice_constant, richardson_properties
 
     try:
