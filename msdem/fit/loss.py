@@ -117,7 +117,11 @@ class LossFunction:
         self.batch_value_and_grad = jax.jit(jax.vmap(lambda u: fwd(u)[::-1]))
         self.jacobian_jit = jax.jit(jax.jacfwd(self.residuals))  # dr/du: the walks' retraction, the local rank
         # report(): the properties, residuals and loss in one compiled function (three took three compilations)
-        self.report_jit = jax.jit(lambda u: (self._properties(u), self.residuals(u), self._loss(u)))
+        # the fixed parameters enter report_jit as an argument, not as constants: the loss of another base (the
+        # paper's Table 2 set, scored beside the fit with its own m and γ) is then the same compiled function,
+        # loaded from the persistent cache instead of compiled again (8 s of a cold fit's main process)
+        report = jax.jit(lambda u, base: (self._properties(u, base), self.residuals(u, base), self._loss(u, base)))
+        self.report_jit = lambda u: report(u, self._base_p)
 
     def compile(self, names, u) -> None:
         """Compile the jitted functions `names` (attributes of this loss) at the shape of `u`, here and into
@@ -132,10 +136,11 @@ class LossFunction:
             jax.block_until_ready(getattr(self, name)(u))
 
     # -- parameter mapping -----------------------------------------------------------------
-    def p_of_u(self, u):
+    def p_of_u(self, u, base=None):
+        """The 14 LAMMPS-order parameters at optimizer variables u; base: the fixed ones (default this loss's)."""
         import jax.numpy as jnp
 
-        p = jnp.asarray(self._base_p)
+        p = jnp.asarray(self._base_p if base is None else base)
         for i, (k, idx) in enumerate(zip(self.variables, self._index)):
             p = p.at[idx].set(from_u(k, u[i]))
         return p
@@ -156,22 +161,22 @@ class LossFunction:
         return [(float(to_u(k, which[k][0])), float(to_u(k, which[k][1]))) for k in self.variables]
 
     # -- the loss --------------------------------------------------------------------------
-    def _properties(self, u):
-        return self.model.property_vector(self.p_of_u(u), self.a_star)
+    def _properties(self, u, base=None):
+        return self.model.property_vector(self.p_of_u(u, base), self.a_star)
 
-    def residuals(self, u):
+    def residuals(self, u, base=None):
         """Relative errors (absolute dE/da for 'grad'), in RESIDUAL_KEYS order."""
         import jax.numpy as jnp
 
-        pv = self._properties(u)
+        pv = self._properties(u, base)
         vals = jnp.stack([pv[_PV_INDEX[k]] for k in RESIDUAL_KEYS])
         rel = (vals - self.tv) / jnp.abs(self.tv)
         return jnp.where(jnp.arange(len(RESIDUAL_KEYS)) == 1, vals, rel)
 
-    def _loss(self, u):
+    def _loss(self, u, base=None):
         import jax.numpy as jnp
 
-        r = self.residuals(u)
+        r = self.residuals(u, base)
         val = jnp.sum(self.w * r * r) / jnp.sum(self.w)
         return jnp.where(jnp.isfinite(val), val, 1.0e6)
 
@@ -212,14 +217,22 @@ def structural_degeneracies(params: TersoffParams, names=FREE_DEFAULT, n_configs
         nl = NeighborList(params.cutoff, 0.0)
         nl.update(pos, cell, (True, True, True))
         configs.append((pos, cell, *padded_topology(nl)))
+    # one batch (neighbours padded to the widest cell's): one energy compiled, vmapped, where a stack of
+    # n_configs calls compiled n_configs energies (8 s of a cold fit's main process, measured)
+    k_max = max(c[2].shape[1] for c in configs)
+    wide = [(pos, cell, np.pad(j, ((0, 0), (0, k_max - j.shape[1]))),
+             np.pad(sh, ((0, 0), (0, k_max - sh.shape[1]), (0, 0))), np.pad(m, ((0, 0), (0, k_max - m.shape[1]))))
+            for pos, cell, j, sh, m in configs]
+    batch = tuple(np.stack(arrays) for arrays in zip(*wide))
+    energy_batch = jax.vmap(tersoff_energy, in_axes=(None, 0, 0, 0, 0, 0))
 
     def energies(u):
         p = base_p
         for i, (k, j) in enumerate(zip(names, idx)):
             p = p.at[j].set(from_u(k, u[i]))
-        return jnp.stack([tersoff_energy(p, *c) for c in configs])
+        return energy_batch(p, *batch)
 
-    jac = np.asarray(jax.jit(jax.jacfwd(energies))(u0))  # compiled (op by op: 10 s; cached across runs)
+    jac = np.asarray(jax.jit(jax.jacfwd(energies))(u0))
     jac = jac / np.linalg.norm(jac, axis=0, keepdims=True).clip(1e-300)  # column scaling
     _, s, vt = np.linalg.svd(jac, full_matrices=False)
     flat = []

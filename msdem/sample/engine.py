@@ -234,7 +234,10 @@ def relax_batch(active, frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell,
     until its largest force is <= tol[s]; results into the out_* arrays."""
     for s in nb.prange(frac.shape[0]):
         if active[s]:
-            _relax_one(s, frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell, tmax, p, skin, gamma, dstrain, tol,
+            # s as int64: prange's index is uint64, and a uint64 call compiled _relax_one (and _build) a second
+            # time beside relax_batch_serial's int64 one (a multi-thread run's cold compile; the pipeline's 1-thread
+            # scenes compile relax_batch_serial only)
+            _relax_one(np.int64(s), frac, cells, count, nbr_j, nbr_shift, ref_pos, ref_cell, tmax, p, skin, gamma, dstrain, tol,
                        max_steps, dt0, dt_max, acc, perturb_of, dfrac, partner, n_cells, out_stress, out_energy,
                        out_fmax, out_steps, out_builds, out_zone, out_dev)
 

@@ -193,7 +193,7 @@ def baoab_window(pos, vel, cell, sites, p, skin, mass_amu, kt_ev, dt_ps, damping
     h = 0.5 * dt_ps
     c = np.uint64(counter)
     energy = efv_core(pos, cell, count, nbr_j, nbr_shift, p, forces, virial, dv, rr, fcv, dfcv, jv, cache)
-    row = 0
+    row = np.int64(0)  # not the literal 0: _record was compiled for Literal[int](0) and for int64
     for step in range(n_steps):
         for i in range(n):
             for q in range(3):
