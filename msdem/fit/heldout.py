@@ -39,11 +39,7 @@ import numpy as np
 
 from msdem.tersoff import jax_energy  # noqa: F401  (float64)
 
-K_PAD = 16  # neighbours per atom the JAX arrays are padded to
-#: atom counts the JAX arrays are padded to (masked atoms add exactly nothing): one compile per bucket, 3 for
-#: the 7 cell sizes of the score (1, 2, 4 | 24, 32 | 215, 216 atoms) where each size had its own (2-3 s each,
-#: a cold fit's held-out compile 18 s of one core; energies and gradients bit for bit the same, tested)
-ATOM_BUCKETS = (4, 32, 216)
+K_PAD = 16  # neighbours per atom the JAX arrays are padded to (one compile per cell size)
 HELDOUT_KEYS = ("dE_sc", "dE_beta_tin", "dE_bcc", "dE_fcc", "gamma_100", "gamma_111", "E_vac")
 _VG = {}
 
@@ -69,13 +65,10 @@ def energy_and_grad(p: np.ndarray, pos, cell, pbc=(True, True, True)):
     k = j.shape[1]
     if k > K_PAD:
         raise RuntimeError(f"more than {K_PAD} neighbours per atom ({k}): the structure is too dense")
-    n = len(pos)
-    extra = next((b for b in ATOM_BUCKETS if b >= n), n) - n
     pad = K_PAD - k
-    j = np.pad(j, ((0, extra), (0, pad)))
-    sh = np.pad(sh, ((0, extra), (0, pad), (0, 0)))
-    m = np.pad(m, ((0, extra), (0, pad)))
-    pos = np.pad(pos, ((0, extra), (0, 0)))
+    j = np.pad(j, ((0, 0), (0, pad)))
+    sh = np.pad(sh, ((0, 0), (0, pad), (0, 0)))
+    m = np.pad(m, ((0, 0), (0, pad)))
     e, g = _value_and_grad()(np.asarray(p, float), pos, cell, j, sh, m)
     return float(e), np.asarray(g)
 

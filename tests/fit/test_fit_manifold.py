@@ -248,39 +248,3 @@ def test_front_vacancy_guard_refuses_a_far_relaxation_and_keeps_a_near_one():
     ho.vacancy_max_shift_A = 0.8
     assert ho.evaluate(other, state)[0] == h_other
     assert ho.evaluate(PAPER_TABLE2)[0] == pytest.approx(h, rel=1e-9)  # no state: the guard does not apply
-
-
-def test_atom_buckets_change_no_energy_or_gradient_bit():
-    """The held-out cells are padded to ATOM_BUCKETS atoms (one JAX compile per bucket); the masked atoms
-    must add nothing: each bucket's energy and parameter gradient equal the unpadded call's bit for bit."""
-    import jax
-
-    from msdem.crystal import diamond_cell
-    from msdem.fit import heldout
-    from msdem.stability import transferability as tr
-    from msdem.tersoff import jax_energy
-    from msdem.tersoff.kernel import NeighborList
-
-    p = np.asarray(PAPER_TABLE2.as_array(), float)
-    vg = jax.jit(jax.value_and_grad(jax_energy.tersoff_energy, argnums=0))
-
-    def unpadded(pos, cell, pbc):  # the atoms as they are, the neighbours padded to K_PAD as always
-        nl = NeighborList(float(p[10] + p[11]), 0.0)
-        nl.update(pos, cell, np.asarray(pbc, bool))
-        j, sh, m = jax_energy.padded_topology(nl)
-        pad = heldout.K_PAD - j.shape[1]
-        j, sh, m = np.pad(j, ((0, 0), (0, pad))), np.pad(sh, ((0, 0), (0, pad), (0, 0))), np.pad(m, ((0, 0), (0, pad)))
-        e, g = vg(p, pos, cell, j, sh, m)
-        return float(e), np.asarray(g)
-
-    a = 5.431
-    pos_v, cell_v = diamond_cell(a, 3)
-    slab = tr.surface_slab(a, "111")
-    cases = [(tr._CUBIC_SITES["sc"] * 2.6, 2.6 * np.eye(3), (True,) * 3),  # 1 atom -> 4
-             (slab["slab"], slab["slab_cell"], (True, True, False)),  # 24 -> 32
-             (np.delete(pos_v, 0, 0) + 0.01 * np.random.default_rng(0).normal(size=(215, 3)), cell_v, (True,) * 3)]
-    for pos, cell, pbc in cases:
-        assert len(pos) not in heldout.ATOM_BUCKETS
-        e, g = heldout.energy_and_grad(p, pos, cell, pbc)
-        e0, g0 = unpadded(pos, cell, pbc)
-        assert e == e0 and np.array_equal(g, g0), len(pos)
