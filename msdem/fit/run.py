@@ -133,16 +133,17 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_f
         def evaluate_paper():  # the paper's Table 2 set with the same loss and weights (while the workers run)
             # its own fixed fields (m = 3): a loss whose base holds other fixed values (fit.fixed.m = 1) would
             # score the paper's free parameters with them, another set
-            if pool is not None and walking:  # the walks' JAX functions, once, in a worker (into the persistent cache)
-                ready.append(pool.submit(_compile_walk, spec, u_any))
             fixed_as_paper = all(getattr(spec["base"], k) == getattr(PAPER_TABLE2, k) for k in LAMMPS_FIELDS
                                  if k not in loss.variables)
             own = loss if fixed_as_paper else LossFunction(**{**spec, "base": PAPER_TABLE2})
             paper.update(own.report(own.u_of_params(PAPER_TABLE2)))
             log.info("paper Table 2 set: loss %.3e, RMS relative error %.2f %%", paper["loss"],
                      100 * paper["rms_rel_error"])
-            if walking and pool is None:  # one worker: the same compilations here
-                _compile_heldout(fit["manifold"]["reference"], loss.a_star, nonlinear_entries(fit))
+            if walking:  # the walks' JAX functions, once, here while the workers run the starts (into the
+                # persistent cache, which the walks load): compiled in a worker after its starts, they held both
+                # walks 14-19 s with this process and the other worker idle (a cold fit, measured)
+                if pool is None:  # one worker: the held-out relaxations' compilation here too
+                    _compile_heldout(fit["manifold"]["reference"], loss.a_star, nonlinear_entries(fit))
                 loss.compile(WALK_FUNCTIONS, u_any)
 
         # each JAX function once, here, before a worker needs it (the workers load it from the persistent cache)
@@ -161,7 +162,7 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_f
         for f in ready:
             f.result()
         if ready:
-            log.info("the walks' compilations ready %.1f s after the starts", time.perf_counter() - t_ready)
+            log.info("the walks' held-out relaxations compiled (a worker) %.1f s after the starts", time.perf_counter() - t_ready)
         kept = ms["kept"]
         if not kept:
             raise RuntimeError("no start produced a finite loss")
@@ -288,16 +289,6 @@ def _compile_heldout(reference: str, a_star: float, nonlinear: dict | None) -> N
     from msdem.stability.transferability import load_reference
 
     HeldOut(load_reference(reference), a_star, nonlinear=nonlinear).evaluate(PAPER_TABLE2)
-
-
-def _compile_walk(spec: dict, u) -> None:
-    """The walks' JAX functions compiled once (a worker, after its starts) into JAX's persistent cache."""
-    import os
-
-    os.environ.setdefault("JAX_PLATFORMS", "cpu")
-    from msdem.fit.multistart import worker_loss
-
-    worker_loss(spec).compile(WALK_FUNCTIONS, u)
 
 
 def _walk(spec: dict, reference: str, nonlinear: dict | None, u0, max_iter: int) -> dict:
