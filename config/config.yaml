@@ -23,7 +23,9 @@ dem:
   sample: {cells: 1, fmax_eV_A: 1.0e-4}
   coupling: {mode: full}
   scenes:   # the paper's six first (priority >= 1; the longest first: tension_3072, then shear and rod, so
-            # the 1-thread scenes pack well on two cores), then the finite-strain scenes of issues 17 and 18.
+            # the 1-thread scenes pack well on two cores), then the finite-strain scenes of issues 17 and 18,
+            # of which the long ones (shock_poly, shock_100, crystal_tension_100 with its 15 s LAMMPS reference)
+            # at priority 1, beside the paper's: at 0 they ran last, one core idle in the pipeline's tail
             # The 0 K scenes run the shared response database (dem.coupling shared, tol 1e-3 of the element's
             # stress): against full coupling at these settings, benchmarks/scene_modes.py (docs/performance.md)
             # measured their E, nu and wave speeds within a few 1e-4 relative at a fraction of the time; full
@@ -36,7 +38,7 @@ dem:
     shear: {kind: shear, cells: [40, 4, 4], size_nm: [400, 40, 40], ramp_elements: 12, priority: 2, coupling_mode: shared, coupling_tol: 1.0e-3}
     # single crystal, x along [100] (issue 17): finite-strain uniaxial stress to +8 % against LAMMPS, and a
     # 300 m/s plate shock against Rankine-Hugoniot (a single crystal's plane wave is 1-D: a thin mesh suffices)
-    crystal_tension_100: {kind: tension, cells: [2, 2, 2], size_nm: [20, 20, 20], grains: single, orientation: [1, 0, 0], path: monotonic, strain_max: 0.08, increments: 8, coupling_mode: shared, coupling_tol: 1.0e-3}
+    crystal_tension_100: {kind: tension, cells: [2, 2, 2], size_nm: [20, 20, 20], grains: single, orientation: [1, 0, 0], path: monotonic, strain_max: 0.08, increments: 8, coupling_mode: shared, coupling_tol: 1.0e-3, priority: 1}
     # issue 30: single-crystal [100] plate waves judged against the exact 1-D solution of the LAMMPS curve
     # (summary exact_wave). Both run at 0.9-0.92 of the exact stability limit (dt_limit: eigenvalue, h/c_L on
     # this 1-D mesh: Courant number 0.9-0.92, where the altitude estimate gives 0.32 at dt_safety 0.5), which
@@ -48,7 +50,7 @@ dem:
     # Rankine-Hugoniot; its levels over its simple-wave phase (2 ramp lengths to X*/3), the linear law there
     # within 0.07 % (a 3-element ramp at Courant 0.32 gave +0.19/-0.44/-0.89 %: msdem/scenes/wave_compare.py).
     wave_100: {kind: plate, cells: [80, 1, 1], size_nm: [800, 10, 10], grains: single, orientation: [1, 0, 0], velocity_m_s: 300, ramp_elements: 36, dt_limit: eigenvalue, dt_safety: 0.9, coupling_mode: shared, coupling_tol: 1.0e-3}
-    shock_100: {kind: plate, cells: [560, 1, 1], size_nm: [5600, 10, 10], grains: single, orientation: [1, 0, 0], velocity_m_s: 300, ramp_elements: 12, potential: paper, dt_limit: eigenvalue, dt_safety: 0.92, coupling_mode: shared, coupling_tol: 3.0e-3}
+    shock_100: {kind: plate, cells: [560, 1, 1], size_nm: [5600, 10, 10], grains: single, orientation: [1, 0, 0], velocity_m_s: 300, ramp_elements: 12, potential: paper, dt_limit: eigenvalue, dt_safety: 0.92, coupling_mode: shared, coupling_tol: 3.0e-3, priority: 1}
     # The finite-strain scenes below couple through the shared response database (issue 34): tol 1e-3
     # for the tensions (3e-3 let the quasi-static loop circle on its piecewise law: 5600 macro steps
     # against 655), 3e-3 for the shocks; within 0.1 % of full at the tight reference, measured
@@ -60,7 +62,7 @@ dem:
     compression_finite_poly: {kind: tension, cells: [3, 3, 3], size_nm: [30, 30, 30], path: monotonic, strain_max: -0.05, increments: 5, seed: 7, coupling_mode: shared, coupling_tol: 1.0e-3}
     # shock_poly: 48 x 3 x 3 with a 24-element ramp at 0.9 of the eigenvalue limit: the linear law within
     # 0.033 % of the mesh's static c0 at every level (24 x 3 x 3, 8-element ramp, altitude step: -0.65/-0.91/-0.25 %)
-    shock_poly: {kind: plate, cells: [48, 3, 3], size_nm: [480, 30, 30], ramp_elements: 24, velocity_m_s: 300.0, front: momentum, seed: 11, dt_limit: eigenvalue, dt_safety: 0.9, coupling_mode: shared, coupling_tol: 3.0e-3}   # seed 11 as before (dem.seed + its index before wave_100)
+    shock_poly: {kind: plate, cells: [48, 3, 3], size_nm: [480, 30, 30], ramp_elements: 24, velocity_m_s: 300.0, front: momentum, seed: 11, dt_limit: eigenvalue, dt_safety: 0.9, coupling_mode: shared, coupling_tol: 3.0e-3, priority: 1}   # seed 11 as before (dem.seed + its index before wave_100)
     # thermal samples (issue 31): a 6-grain polycrystal (10 nm) in tension at 300 K and 900 K, 64-atom samples
     # (BAOAB Langevin, 0.5 ps windows, a(T) found at the start, the samples' own constants at T measured beside
     # it), and the same mesh and grains at 0 K (8-atom samples: at 0 K n = 2's stresses). The 900 K scene with

@@ -46,6 +46,7 @@ rule crystal_reference:
         "results/benchmarks/rules/crystal_reference_{scene}.tsv"
     wildcard_constraints:
         scene="|".join(CRYSTAL_SCENES) if CRYSTAL_SCENES else "none",
+    priority: scene_priority  # its scene's: the uniaxial-stress reference (15 s) gates crystal_tension_100
     conda:
         ENV
     shell:
