@@ -220,6 +220,15 @@ properties:
       k_tol_GPa: {type: number, exclusiveMinimum: 0, default: 10.0, description: "largest k change of a second- or third-order constant (GPa): a tenth of the score's 100 GPa scale, a sixth of its 60 GPa sign tolerance"}
       k_tol_B_prime: {type: number, exclusiveMinimum: 0, default: 0.1, description: "largest k change of B′ (a quarter of the score's scale 0.42)"}
       k_tol_curve_GPa: {type: number, exclusiveMinimum: 0, default: 0.2, description: "largest k change of a curve's σ_nn (GPa): about 1 % of the stress at ±10 %"}
+      curve_smearing_Ha:
+        type: object
+        additionalProperties: false
+        default: {}
+        properties:
+          "100": {type: number, minimum: 0}
+          "111": {type: number, minimum: 0}
+          "110": {type: number, minimum: 0}
+        description: "Fermi–Dirac width σ (Hartree) of a curve's points on every mesh, by direction (absent or 0: insulating occupations, as the constants and the equation of state): where compression closes the LDA gap (the [111] curve past −2.5 % on 6³: the insulating SCFs did not converge, one converged to a broken-symmetry state) the occupations must be fractional; the stress is then that of the Mermin free energy. Its own cache files (the header names σ)"
       experiment: {type: string, default: config/reference/silicon_nonlinear_experiment.yaml, description: "the experimental constants shown beside (room temperature)"}
   threads:
     type: integer

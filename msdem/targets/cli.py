@@ -133,7 +133,8 @@ def _cmd_nonlinear(args) -> int:
                                p_tol_GPa=args.p_tol, strains=curves,
                                parts=tuple(args.parts), check_strains=checks, k_tol_GPa=args.k_tol,
                                k_tol_B_prime=args.k_tol_b_prime, k_tol_curve_GPa=args.k_tol_curve,
-                               fine_n_k=args.kmesh_fine, experiment=exp)
+                               fine_n_k=args.kmesh_fine, experiment=exp,
+                               curve_smearing_Ha=config["nonlinear_references"]["curve_smearing_Ha"])
     print(f"nonlinear-references: done {res['done']}, k_converged {res['k_converged']}, "
           f"{res['cost']['scf_used']} SCFs ({res['cost']['scf_computed_this_run']} computed now)")
     return 0

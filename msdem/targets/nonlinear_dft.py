@@ -131,6 +131,10 @@ class StressRunner:
                        "conv_tol": setting["conv_tol"], "conv_tol_grad": self.conv_tol_grad,
                        "kmesh": [self.n_k] * 3, "kpoints": "gamma-centred MP, time-reversal IBZ",
                        "quantity": "KRKS energy + analytic stress (krks_stress)"}
+        self.sigma_Ha = float(setting.get("smearing_Ha") or 0.0)
+        if self.sigma_Ha > 0:  # a smeared setting's own cache file; an insulating one's header is unchanged
+            self.header["occupations"] = {"smearing": "fermi", "sigma_Ha": self.sigma_Ha,
+                                          "energy": "Mermin free energy E − σS (the analytic stress is its derivative)"}
         digest = hashlib.sha256(json.dumps(self.header, sort_keys=True).encode()).hexdigest()[:10]
         self.cache = SCFCache(Path(cache_dir) / f"nonlinear_k{self.n_k}_{digest}.json", self.header)
         self.used: dict = {}
@@ -174,6 +178,10 @@ class StressRunner:
         else:
             kpts = cell.make_kpts([self.n_k] * 3, space_group_symmetry=False, time_reversal_symmetry=True)
         mf = dft.KRKS(cell, kpts)
+        if self.sigma_Ha > 0:  # Fermi–Dirac occupations: the states whose gap closes under strain converge
+            from pyscf.pbc.scf.smearing import smearing
+
+            mf = smearing(mf, sigma=self.sigma_Ha, method="fermi")
         mf.xc = s["xc"]
         mf.conv_tol = s["conv_tol"]
         mf.conv_tol_grad = self.conv_tol_grad
@@ -186,7 +194,7 @@ class StressRunner:
             log.warning("SCF k%d %s did not converge in %d cycles from the previous density; retrying from the "
                         "atomic guess", self.n_k, label, mf.max_cycle)
             energy = mf.kernel()
-        if not mf.converged:
+        if not mf.converged and self.sigma_Ha == 0:
             log.warning("SCF k%d %s did not converge; retrying with second-order SCF", self.n_k, label)
             mf = mf.newton()
             energy = mf.kernel(mf.make_rdm1())
@@ -202,7 +210,11 @@ class StressRunner:
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
         log.info("SCF+stress k%d %s: E = %.8f eV, sigma diag %s GPa, %d cycles, %.0f s (SCF %.0f s), CPU %.0f s",
                  self.n_k, label, energy * HARTREE2EV, np.round(np.diag(stress), 4).tolist(), getattr(mf, "cycles", -1), wall, t_scf, cpu)
-        return {"label": label, "energy_eV": float(energy) * HARTREE2EV, "stress_GPa": stress.tolist(),
+        extra = {}
+        if self.sigma_Ha > 0:  # the free energy, whose strain derivative the stress of fractional occupations is
+            extra = {"internal_energy_eV": float(energy) * HARTREE2EV, "entropy": float(mf.entropy)}
+            energy = mf.e_free
+        return {"label": label, "energy_eV": float(energy) * HARTREE2EV, "stress_GPa": stress.tolist(), **extra,
                 "cycles": int(getattr(mf, "cycles", -1)), "nk_ibz": int(n_ibz), "wall_s": wall,
                 "scf_wall_s": t_scf, "cpu_s": cpu, "cell_A": np.asarray(cell_A).tolist(),
                 "positions_A": np.asarray(pos_A).tolist()}
@@ -499,7 +511,8 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
                          n_volumes: int, max_volume_strain: float, a_guess_A: float, bulk_guess_GPa: float,
                          p_tol_GPa: float, strains: dict, parts,
                          check_strains: dict, k_tol_GPa: float, k_tol_B_prime: float, k_tol_curve_GPa: float,
-                         fine_n_k: int | None = None, experiment: dict | None = None, runner=None) -> dict:
+                         fine_n_k: int | None = None, experiment: dict | None = None, runner=None,
+                         curve_smearing_Ha: dict | None = None) -> dict:
     """The record (written to `output` after each part, so that what is done is usable): the relaxed
     third-order constants, the equation of state and B′, the uniaxial curves, those of `parts`, each on the n³
     mesh and on the (n − 2)³ check mesh (the curves' check at `check_strains`), with the k and step changes, the
@@ -507,8 +520,15 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
     check strains, also on that finer mesh, at the same a*; their change from the n³ mesh is then the k-check
     (the error of the record's own mesh, where n against n − 2 measures the coarser one's). `runner(setting, n_k, cache_dir, conv_tol_grad)` makes
     the point function (tests: a model). The settings have their defaults in the config schema
-    (nonlinear_references)."""
+    (nonlinear_references). `curve_smearing_Ha` {direction: σ (Ha)}: that curve's points on every mesh with
+    Fermi–Dirac occupations of width σ (where the strain closes the gap, insulating occupations do not converge);
+    the reference, the constants, the equation of state and the other curves keep the insulating setting."""
     runner = runner or StressRunner
+    curve_smearing_Ha = {str(d): float(v) for d, v in (curve_smearing_Ha or {}).items() if v}
+    bad = sorted(set(curve_smearing_Ha) - {"100", "111", "110"})
+    if bad or any(v < 0 for v in curve_smearing_Ha.values()):
+        raise InputError(f"nonlinear_references.curve_smearing_Ha: {curve_smearing_Ha}: expected σ >= 0 (Ha) "
+                         "for directions 100, 111, 110")
     if n_k < 3:
         raise InputError(f"nonlinear_references.kmesh: {n_k}: expected >= 3 (the check mesh is n - 2)")
     if fine_n_k is not None and fine_n_k <= n_k:
@@ -528,6 +548,9 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
                      "conv_tol_grad": conv_tol_grad, "kmesh": [n_k] * 3, "kmesh_check": [n_k - 2] * 3,
                      **({"kmesh_fine": [fine_n_k] * 3} if fine_n_k else {}),
                      "occupations": "insulating (KRKS, doubly occupied valence bands; no smearing)",
+                     **({"curve_occupations": {d: f"Fermi–Dirac smearing, σ = {v:g} Ha (the Mermin free energy and "
+                                                  "its analytic stress)" for d, v in curve_smearing_Ha.items()}}
+                        if curve_smearing_Ha else {}),
                      "steps": list(steps), "shift_A": shift_A, "n_volumes": n_volumes,
                      "max_volume_strain": max_volume_strain, "a_guess_A": a_guess_A,
                      "bulk_guess_GPa": bulk_guess_GPa, "p_tol_GPa": p_tol_GPa,
@@ -552,17 +575,33 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
     curves = [d for d in ("100", "111", "110") if d in parts]
     fine = runner(setting, fine_n_k, cache_dir, conv_tol_grad) if fine_n_k and ("toec" in parts or curves) else None
     meshes_beside = [fine] if fine is not None else []
+    smeared: dict = {}  # σ -> the (main, check, fine) runners of the smeared setting, made when a curve needs them
+
+    def curve_runners(d):
+        sigma = curve_smearing_Ha.get(d)
+        if not sigma:
+            return main, check, fine
+        if sigma not in smeared:
+            st = {**setting, "smearing_Ha": sigma}
+            smeared[sigma] = (runner(st, n_k, cache_dir, conv_tol_grad), runner(st, n_k - 2, cache_dir, conv_tol_grad),
+                              runner(st, fine_n_k, cache_dir, conv_tol_grad) if fine is not None else None)
+        return smeared[sigma]
 
     def save(part):
         rec["done"].append(part)
         rec["left"] = [p for p in rec["left"] if p != part]
-        rec["cost"] = {**_cost(main, check, *meshes_beside, *extra), "wall_s_this_run": time.perf_counter() - t0,
+        smeared_runners = {sig: [r for r in rs if r is not None] for sig, rs in smeared.items()}
+        rec["cost"] = {**_cost(main, check, *meshes_beside, *extra, *(r for rs in smeared_runners.values() for r in rs)),
+                       "wall_s_this_run": time.perf_counter() - t0,
                        f"k{n_k}": _cost(main), f"k{n_k - 2}": _cost(check),
                        **({f"k{fine_n_k}_fine": _cost(fine)} if fine is not None else {}),
-                       **({"validation_k3": _cost(*extra)} if extra else {})}
+                       **({"validation_k3": _cost(*extra)} if extra else {}),
+                       **{f"smeared_{sig:g}_Ha": _cost(*rs) for sig, rs in smeared_runners.items()}}
         rec["k_converged"] = bool(all(v for k, v in rec.items() if k.startswith("k_ok_")))
         rec["points"] = {f"k{r.n_k}": {key: _point(r.cache.get(key)) for key in r.used}
                          for r in (main, check, *meshes_beside) if hasattr(r, "cache")}
+        rec["points"].update({f"k{r.n_k}_smeared_{sig:g}_Ha": {key: _point(r.cache.get(key)) for key in r.used}
+                              for sig, rs in smeared_runners.items() for r in rs if hasattr(r, "cache")})
         atomic_write_json(output, rec)
         log.info("nonlinear-references: %s done, %d SCFs used (%.0f CPU s)", part, rec["cost"]["scf_used"],
                  rec["cost"]["scf_used_cpu_s"])
@@ -635,7 +674,7 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
             toec_record("toec_k_check_fine")
     if "eos" in parts:
         _eos_part(rec, main, check, a_star, n_k, n_volumes, max_volume_strain, k_tol_B_prime, save)
-    _curve_parts(rec, main, check, fine, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa, save)
+    _curve_parts(rec, curve_runners, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa, save)
     return rec
 
 
@@ -655,16 +694,18 @@ def _eos_part(rec, main, check, a_star, n_k, n_volumes, max_volume_strain, k_tol
     save("eos")
 
 
-def _curve_parts(rec, main, check, fine, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa,
+def _curve_parts(rec, curve_runners, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa,
                  save) -> None:
-    """The uniaxial curves of `parts` on both meshes and their k changes; with the finer mesh (`fine`, as for
-    the constants) also its stresses at the check strains, whose change from the main mesh then decides the
+    """The uniaxial curves of `parts` on both meshes and their k changes; with the finer mesh (as for the
+    constants) also its stresses at the check strains, whose change from the main mesh then decides the
     curve's k-check (the error of the record's own mesh). Every curve's two meshes come before any curve's
-    finer mesh (the costliest SCFs: a record can stop there with its curves in place, `left` naming the rest)."""
+    finer mesh (the costliest SCFs: a record can stop there with its curves in place, `left` naming the rest).
+    `curve_runners(d)`: the (main, check, fine or None) point functions of direction d."""
     todo = [d for d in ("100", "111", "110") if d in parts]
     for d in todo:
         if d != "100" and "toec" not in parts:
             raise InputError(f"nonlinear_references.parts: {d} needs toec (its relaxation starts from Γ)")
+    main, check, fine = curve_runners("100")
     role = {main.n_k: "main", check.n_k: "check", **({fine.n_k: "fine"} if fine is not None else {})}
 
     def gam(d, k):
@@ -674,6 +715,7 @@ def _curve_parts(rec, main, check, fine, a_star, n_k, parts, strains, check_stra
         return {f"{e:+.4f}": sign * float(at[e] - s) for e, s in zip(other["strain"], other["sigma_nn_GPa"]) if e in at}
 
     for d in todo:
+        main, check, _ = curve_runners(d)
         c_main = uniaxial_curve(main, a_star, d, strains[d], gamma_A=gam(d, n_k), shift_A=shift_A)
         c_chk = uniaxial_curve(check, a_star, d, check_strains[d], gamma_A=gam(d, n_k - 2), shift_A=shift_A)
         dk = change(dict(zip(c_main["strain"], c_main["sigma_nn_GPa"])), c_chk, 1.0)
@@ -687,6 +729,7 @@ def _curve_parts(rec, main, check, fine, a_star, n_k, parts, strains, check_stra
                         SYMMETRY_TOL_GPA, rec[f"uniaxial_{d}"]["asymmetric_strains"])
         save(f"uniaxial_{d}")
     for d in todo if fine is not None else ():
+        fine = curve_runners(d)[2]
         c_main = rec[f"uniaxial_{d}"]["main"]
         c_fine = uniaxial_curve(fine, a_star, d, check_strains[d], gamma_A=gam(d, fine.n_k), shift_A=shift_A)
         dkf = change(dict(zip(c_main["strain"], c_main["sigma_nn_GPa"])), c_fine, -1.0)  # the fine mesh minus the main

@@ -215,6 +215,38 @@ def test_the_finer_mesh_decides_the_curves_k_check(tmp_path):
     assert not bad["k_ok_uniaxial_100"] and not bad["k_converged"]
 
 
+def test_a_smeared_curve_runs_on_its_own_setting_and_the_rest_stays_insulating(tmp_path):
+    """curve_smearing_Ha {"111": σ}: every point of the [111] curve (main, check and fine meshes) comes from
+    point functions made with the setting plus smearing_Ha = σ, every other point from the insulating setting;
+    the record names the curve's occupations and costs the smeared meshes apart. A negative σ is refused."""
+    from msdem.errors import InputError
+
+    made = []
+
+    def runner(setting, n_k, cache_dir, conv_tol_grad):
+        point = TersoffPoint(n_k=n_k)
+        made.append((setting.get("smearing_Ha"), n_k, point))
+        return point
+
+    a0 = equilibrium_lattice_constant(PAPER_TABLE2)
+    kw = dict(n_k=6, conv_tol_grad=1e-6, steps=[0.01, 0.02], shift_A=0.02, n_volumes=5, max_volume_strain=0.06,
+              a_guess_A=a0 * 1.002, bulk_guess_GPa=100.0, p_tol_GPa=1e-4,
+              strains={"100": [0.05], "111": [-0.05, 0.05]}, parts=("toec", "100", "111"),
+              check_strains={"100": [0.05], "111": [0.05]}, k_tol_GPa=10.0, k_tol_B_prime=0.1, k_tol_curve_GPa=0.2,
+              fine_n_k=8, runner=runner)
+    rec = nd.nonlinear_references(SETTING, tmp_path, tmp_path / "r.json", curve_smearing_Ha={"111": 0.002}, **kw)
+    smeared = [(n, p) for s, n, p in made if s == 0.002]
+    assert sorted(n for n, _ in smeared) == [4, 6, 8]
+    assert all(lab.startswith("uniaxial 111") for _, p in smeared for lab in p.labels) and all(p.labels for _, p in smeared)
+    assert not any(lab.startswith("uniaxial 111") for s, _, p in made if s is None for lab in p.labels)
+    assert rec["settings"]["curve_occupations"] == {"111": "Fermi–Dirac smearing, σ = 0.002 Ha (the Mermin free "
+                                                            "energy and its analytic stress)"}
+    assert rec["cost"]["smeared_0.002_Ha"]["scf_used"] == sum(len(p.used) for _, p in smeared)
+    assert rec["done"][-1] == "uniaxial_111_k_check_fine"
+    with pytest.raises(InputError, match="curve_smearing_Ha"):
+        nd.nonlinear_references(SETTING, tmp_path, tmp_path / "r2.json", curve_smearing_Ha={"111": -1.0}, **kw)
+
+
 def test_a_rerun_reproduces_the_record_from_the_stress_runners_cache(tmp_path, monkeypatch):
     """StressRunner with the SCF replaced by the Tersoff model: the second run computes nothing and writes
     the same record (every value but the run's own wall time)."""
