@@ -225,9 +225,9 @@ properties:
         additionalProperties: false
         default: {}
         properties:
-          "100": {type: number, minimum: 0}
-          "111": {type: number, minimum: 0}
-          "110": {type: number, minimum: 0}
+          "100": {type: number, minimum: 0, default: 0, description: "σ (Ha) of the [100] curve; 0: insulating"}
+          "111": {type: number, minimum: 0, default: 0, description: "σ (Ha) of the [111] curve; 0: insulating"}
+          "110": {type: number, minimum: 0, default: 0, description: "σ (Ha) of the [110] curve; 0: insulating"}
         description: "Fermi–Dirac width σ (Hartree) of a curve's points on every mesh, by direction (absent or 0: insulating occupations, as the constants and the equation of state): where compression closes the LDA gap (the [111] curve past −2.5 % on 6³: the insulating SCFs did not converge, one converged to a broken-symmetry state) the occupations must be fractional; the stress is then that of the Mermin free energy. Its own cache files (the header names σ)"
       experiment: {type: string, default: config/reference/silicon_nonlinear_experiment.yaml, description: "the experimental constants shown beside (room temperature)"}
   threads:
