@@ -45,6 +45,7 @@ SOURCES: dict[str, str] = {
     "pipeline_time": "docs/data/pipeline_time.json",  # benchmarks/pipeline_time.py
     "pipeline_time_cold": "docs/data/pipeline_time_cold.json",  # the same with MSDEM_JAX_CACHE empty (a fresh machine)
     "pipeline_time_cold_reverse": "docs/data/pipeline_time_cold_reverse.json",  # the same two commits in the other order
+    "pipeline_time_cold_start": "docs/data/pipeline_time_cold_start.json",  # 987249c alone, cold, an hour before the records above
     "scene_modes": "docs/data/scene_modes.json",  # benchmarks/scene_modes.py: the scenes full against shared
     "pipeline_levers": "docs/data/pipeline_levers.json",  # by-hand measurements behind the cold pipeline's cuts
     "macro_step": "docs/data/macro_step.json",  # benchmarks/macro_step.py --json (issue 34 item 3)
