@@ -8,11 +8,11 @@ rule numerics_stress_tests:
         "results/logs/numerics_stress_tests.log",
     benchmark:
         "results/benchmarks/rules/numerics_stress_tests.tsv"
+    # among the long jobs after the screen (13-17 s), as the paper scenes: at 0 it ran in the pipeline's tail
+    priority: 1
     conda:
         ENV
     threads: config["dem"]["threads"]  # DEM runs, as a scene: at 2 it waited for fit_pareto's core (4 min idle)
-    # among the long jobs after the screen (13-17 s), as the paper scenes: at 0 it ran in the pipeline's tail
-    priority: 1
     shell:
         "NUMBA_NUM_THREADS={threads} python3 benchmarks/stability_tests.py --potential {input.potential} "
         "--out results/benchmarks > {log} 2>&1 || (rc=$?; tail -n 1 {log} >&2; exit $rc)"
