@@ -448,6 +448,42 @@ def validate_time_reversal(runner, a_A: float, *, strain: float) -> dict:
             "points": {key: _point(runner.cache.get(key)) for key in runner.used}}
 
 
+def validate_smearing(insulating, smeared, a_A: float, *, tol_GPa: float, gapped_strain: float = 0.025,
+                      closed_strain: float = -0.10, h: float = 0.0025) -> dict:
+    """A smeared setting checked on `smeared`'s mesh (with `insulating`, the same mesh unsmeared): where the gap is
+    open ([100] uniaxial strain at `gapped_strain`) its σ_xx against the insulating one (the occupation tail's
+    effect); where compression closes it ([111] at `closed_strain`) its analytic σ_nn against the central
+    differences (F(ε + h) − F(ε − h))/(2 h V0) of its free energy at h and 2h, Richardson-combined (O(h⁴); F = I +
+    ε n⊗n at fixed fractional sites: dF/dε = V0 σ_nn), which holds only if the stress of fractional occupations is
+    the Mermin free energy's derivative. ok: both within `tol_GPa`."""
+    n1 = np.array([1.0, 0.0, 0.0])
+    f = np.eye(3) + gapped_strain * np.outer(n1, n1)
+    label = f"smearing check 100 {gapped_strain:+.4f}"
+    s_ins = float(np.asarray(insulating(a_A, f, np.zeros(3), label)["stress_GPa"])[0, 0])
+    s_sm = float(np.asarray(smeared(a_A, f, np.zeros(3), label + " smeared")["stress_GPa"])[0, 0])
+    n = np.ones(3) / np.sqrt(3.0)
+    strains = [closed_strain + k * h for k in (-2, -1, 0, 1, 2)]
+    pts = dict(zip(strains, (smeared(a_A, np.eye(3) + e * np.outer(n, n), np.zeros(3),
+                                     f"smearing check 111 {e:+.4f} smeared") for e in strains)))
+    analytic = float(n @ np.asarray(pts[strains[2]]["stress_GPa"]) @ n)
+
+    def central(k):  # (F(ε + k h) − F(ε − k h)) / (2 k h V0), GPa
+        return float((pts[strains[2 + k]]["energy_eV"] - pts[strains[2 - k]]["energy_eV"]) / (2 * k * h * a_A**3 / 4)
+                     * EV_PER_A3_TO_GPA)
+
+    fd_h, fd_2h = central(1), central(2)
+    fd = (4.0 * fd_h - fd_2h) / 3.0
+    out = {"kmesh": [smeared.n_k] * 3, "tol_GPa": tol_GPa,
+           "gapped": {"direction": "100", "strain": gapped_strain, "sigma_xx_insulating_GPa": s_ins,
+                      "sigma_xx_smeared_GPa": s_sm, "difference_GPa": s_sm - s_ins},
+           "closed": {"direction": "111", "strain": closed_strain, "h": h, "sigma_nn_analytic_GPa": analytic,
+                      "free_energy_difference_h_GPa": fd_h, "free_energy_difference_2h_GPa": fd_2h,
+                      "free_energy_difference_GPa": fd, "difference_GPa": analytic - fd}}
+    out["ok"] = bool(abs(out["gapped"]["difference_GPa"]) <= tol_GPa and abs(out["closed"]["difference_GPa"]) <= tol_GPa)
+    out["points"] = {key: _point(r.cache.get(key)) for r in (insulating, smeared) if hasattr(r, "cache") for key in r.used}
+    return out
+
+
 def _point(entry: dict) -> dict:
     """What the record keeps of one cached SCF: enough to replay the workflow (its energy and stress) and its cost."""
     return {k: entry[k] for k in ("label", "energy_eV", "stress_GPa", "cycles", "wall_s", "cpu_s") if k in entry}
@@ -563,6 +599,7 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
         "done": [], "left": ["reference", *(("toec_h2", "stress_energy_check", "toec_k_check", "toec", "stress_validation",
                                               *(("toec_k_check_fine",) if fine_n_k else ())) if "toec" in parts
                                             else ()), *(("eos",) if "eos" in parts else ()),
+                              *(("smearing_validation",) if any(d in parts for d in curve_smearing_Ha) else ()),
                               *(f"uniaxial_{d}" for d in ("100", "111", "110") if d in parts),
                               *(f"uniaxial_{d}_k_check_fine" for d in ("100", "111", "110") if d in parts and fine_n_k)],
     }
@@ -674,6 +711,19 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
             toec_record("toec_k_check_fine")
     if "eos" in parts:
         _eos_part(rec, main, check, a_star, n_k, n_volumes, max_volume_strain, k_tol_B_prime, save)
+    if curve_smearing_Ha and any(d in parts for d in curve_smearing_Ha):  # each width checked on 3³ first (6 SCFs)
+        rec.setdefault("stress_validation", {})["smearing"] = {}
+        ins3 = runner(setting, 3, cache_dir, conv_tol_grad)
+        extra.append(ins3)
+        for sigma in sorted(set(curve_smearing_Ha.values())):
+            sm3 = runner({**setting, "smearing_Ha": sigma}, 3, cache_dir, conv_tol_grad)
+            extra.append(sm3)
+            sv = validate_smearing(ins3, sm3, a_star, tol_GPa=k_tol_curve_GPa / 4.0)
+            rec["stress_validation"]["smearing"][f"{sigma:g}"] = sv
+            if not sv["ok"]:
+                log.warning("smearing sigma = %g Ha: its stress is off by more than %g GPa (%s)", sigma,
+                            k_tol_curve_GPa / 4.0, {k: sv[k]["difference_GPa"] for k in ("gapped", "closed")})
+        save("smearing_validation")
     _curve_parts(rec, curve_runners, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa, save)
     return rec
 

@@ -235,14 +235,31 @@ def test_a_smeared_curve_runs_on_its_own_setting_and_the_rest_stays_insulating(t
               check_strains={"100": [0.05], "111": [0.05]}, k_tol_GPa=10.0, k_tol_B_prime=0.1, k_tol_curve_GPa=0.2,
               fine_n_k=8, runner=runner)
     rec = nd.nonlinear_references(SETTING, tmp_path, tmp_path / "r.json", curve_smearing_Ha={"111": 0.002}, **kw)
-    smeared = [(n, p) for s, n, p in made if s == 0.002]
+    smeared = [(n, p) for s, n, p in made if s == 0.002 and n != 3]  # 3³: the smearing's own validation
     assert sorted(n for n, _ in smeared) == [4, 6, 8]
     assert all(lab.startswith("uniaxial 111") for _, p in smeared for lab in p.labels) and all(p.labels for _, p in smeared)
     assert not any(lab.startswith("uniaxial 111") for s, _, p in made if s is None for lab in p.labels)
     assert rec["settings"]["curve_occupations"] == {"111": "Fermi–Dirac smearing, σ = 0.002 Ha (the Mermin free "
                                                             "energy and its analytic stress)"}
     assert rec["cost"]["smeared_0.002_Ha"]["scf_used"] == sum(len(p.used) for _, p in smeared)
-    assert rec["done"][-1] == "uniaxial_111_k_check_fine"
+    assert rec["done"][-1] == "uniaxial_111_k_check_fine" and "smearing_validation" in rec["done"]
+    # the model's stress is its energy's derivative and unchanged by "smearing": the validation passes
+    sv = rec["stress_validation"]["smearing"]["0.002"]
+    assert sv["ok"] and sv["gapped"]["difference_GPa"] == 0.0 and abs(sv["closed"]["difference_GPa"]) < 1e-4  # Richardson: 3e-7
+
+    class Offset(TersoffPoint):  # a "smeared" stress that is not its energy's derivative: 0.1 GPa off
+        def __call__(self, a_A, f, u_A, label):
+            out = super().__call__(a_A, f, u_A, label)
+            return {**out, "stress_GPa": out["stress_GPa"] + 0.1 * np.eye(3)}
+
+    def offset_runner(setting, n_k, cache_dir, conv_tol_grad):
+        return Offset(n_k=n_k) if setting.get("smearing_Ha") else TersoffPoint(n_k=n_k)
+
+    bad = nd.nonlinear_references(SETTING, tmp_path, tmp_path / "r3.json", curve_smearing_Ha={"111": 0.002},
+                                  **{**kw, "runner": offset_runner, "parts": ("toec", "111"), "fine_n_k": None})
+    sv = bad["stress_validation"]["smearing"]["0.002"]
+    assert not sv["ok"] and sv["gapped"]["difference_GPa"] == pytest.approx(0.1)
+    assert sv["closed"]["difference_GPa"] == pytest.approx(0.1, abs=0.01)
     with pytest.raises(InputError, match="curve_smearing_Ha"):
         nd.nonlinear_references(SETTING, tmp_path, tmp_path / "r2.json", curve_smearing_Ha={"111": -1.0}, **kw)
 
