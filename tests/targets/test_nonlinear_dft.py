@@ -434,6 +434,10 @@ def test_the_committed_scf_cache_holds_the_records_own_points():
         assert head["ke_cutoff_Ha"] == rec["settings"]["ke_cutoff_Ha"] and head["conv_tol"] == rec["settings"]["conv_tol_Ha"]
         digest = hashlib.sha256(json.dumps(head, sort_keys=True).encode()).hexdigest()[:10]
         assert path.name == f"nonlinear_k{head['kmesh'][0]}_{digest}.json"
+        if "occupations" in head:  # a smeared setting's own file (curve_smearing_Ha), beside the insulating one
+            assert head["occupations"]["smearing"] == "fermi" and head["occupations"]["sigma_Ha"] > 0
+            continue
+        assert f"k{head['kmesh'][0]}" not in files, path  # one insulating file per mesh
         files[f"k{head['kmesh'][0]}"] = data["entries"]
     assert set(meshes) <= set(files)
     for mesh, points in meshes.items():
