@@ -162,7 +162,8 @@ def run_fit(targets: dict, config: dict, outdir, progress: bool = True, starts_f
         for f in ready:
             f.result()
         if ready:
-            log.info("the walks' held-out relaxations compiled (a worker) %.1f s after the starts", time.perf_counter() - t_ready)
+            log.info("the walks' held-out relaxations compiled (a worker) %.1f s after the starts",
+                     time.perf_counter() - t_ready)
         kept = ms["kept"]
         if not kept:
             raise RuntimeError("no start produced a finite loss")
