@@ -23,7 +23,7 @@ threads: 2
 nonlinear_references:
   # the [111] and [110] curves on Fermi-Dirac occupations at k_B T for T = 300 K (the experiment's): past -2.5 %
   # along [111] the insulating 6^3 SCFs did not converge (one converged to a broken-symmetry state); where the gap
-  # is open the smearing moved the stress by 8e-5 GPa (measured on 3^3, [100] +2.5 %; the record keeps its check)
+  # is open the smearing moved the stress by 8e-5 GPa (measured on 3^3, [100] +2.5 %; a record written with this setting keeps that check)
   curve_smearing_Ha: {"111": 0.00095, "110": 0.00095}
 # the rest as in config/config.yaml
 fit: {starts: 200, seed: 0, keep: 10, workers: 2}
