@@ -25,7 +25,8 @@ soak = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(soak)
 
 SCENE = {"kind": "tension", "cells": [2, 2, 2], "size_nm": [20, 20, 20], "increments": 1, "deform_steps": 2,
-         "stabilize_steps": 30, "max_stabilize_steps": 30}  # 3 increments of 32 macro steps
+         "stabilize_steps": 300, "max_stabilize_steps": 300}  # 3 increments of 302 macro steps: ~2.5 s,
+# so a kill up to 1 s after the first checkpoint (step 5) lands mid-run (32-step increments ran in 0.25 s)
 CONFIG = {"reference": "config/reference/silicon.yaml", "potential": "config/potentials/paper_table2.tersoff",
           "targets": {"source": "tabulated"},
           "dem": {"seed": 3, "checkpoint_every": 5, "sample": {"cells": 1, "fmax_eV_A": 1e-6}, "scenes": {"t": SCENE}}}
