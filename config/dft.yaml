@@ -21,10 +21,11 @@ targets:
       kmesh: [4, 4, 4]
 threads: 2
 nonlinear_references:
-  # the [111] and [110] curves on Fermi-Dirac occupations at k_B T for T = 300 K (the experiment's): past -2.5 %
-  # along [111] the insulating 6^3 SCFs did not converge (one converged to a broken-symmetry state); where the gap
-  # is open the smearing moved the stress by 8e-5 GPa (measured on 3^3, [100] +2.5 %; a record written with this setting keeps that check)
-  curve_smearing_Ha: {"111": 0.00095, "110": 0.00095}
+  # all three curves on Fermi-Dirac occupations at k_B T for T = 300 K (the experiment's): past -2.5 % along
+  # [111] the insulating 6^3 SCFs did not converge (one converged to a broken-symmetry state), and the insulating
+  # 8^3 SCF of [100] -10 % did not either; where the gap is open the smearing moved the stress by 8e-5 GPa
+  # (measured on 3^3, [100] +2.5 %; a record written with this setting keeps that check)
+  curve_smearing_Ha: {"100": 0.00095, "111": 0.00095, "110": 0.00095}
 # the rest as in config/config.yaml
 fit: {starts: 200, seed: 0, keep: 10, workers: 2}
 dem:
