@@ -385,11 +385,13 @@ def table_dft_nonlinear(src: dict) -> str:
     n = r["settings"]["kmesh"][0]
     toec = r.get("toec", {})
     fine = r["settings"].get("kmesh_fine", [None])[0]
-    cols = ["constant (GPa)", f"DFT {n}³", "step change h2 − h1"]
+    tn = r["settings"].get("toec_kmesh", [n])[0]  # the constants' own meshes, where they differ from the curves'
+    tf = r["settings"].get("toec_kmesh_fine", [fine])[0]
+    cols = ["constant (GPa)", f"DFT {tn}³", "step change h2 − h1"]
     if "k_change_GPa" in toec:
-        cols.append(f"k change {n}³ − {n - 2}³")
+        cols.append(f"k change {tn}³ − {tn - 2}³")
     if "k_change_fine_GPa" in toec:
-        cols.append(f"k change {fine}³ − {n}³")
+        cols.append(f"k change {tf}³ − {tn}³")
     cols.append("experiment (room temperature)")
     rows = header(*cols)
     vals = {**toec.get("second_order_GPa", {}), **toec.get("values_GPa", {})}

@@ -41,7 +41,11 @@ def register(sub) -> None:
     add_setting(r, "--kmesh", f"{n}.kmesh", type=int, help="n of the n x n x n k-mesh (the check uses n - 2)")
     add_setting(r, "--parts", f"{n}.parts", nargs="+", help="what to compute: toec, eos, 100, 111, 110")
     add_setting(r, "--kmesh-fine", f"{n}.kmesh_fine", type=int,
-                help="n of the finer mesh of the third-order constants' k-check (above --kmesh)")
+                help="n of the finer mesh of the curves' k-check, and the constants' unless --toec-kmesh-fine (above --kmesh)")
+    add_setting(r, "--toec-kmesh", f"{n}.toec_kmesh", type=int,
+                help="n of the third-order constants' own mesh (their check n - 2; default: --kmesh)")
+    add_setting(r, "--toec-kmesh-fine", f"{n}.toec_kmesh_fine", type=int,
+                help="n of the constants' finer mesh, above --toec-kmesh (default: --kmesh-fine)")
     add_setting(r, "--steps", f"{n}.steps", type=float, nargs=2, help="the two strain steps h1, h2 = 2 h1")
     add_setting(r, "--shift", f"{n}.shift_A", type=float, help="sublattice-shift step (Å)")
     add_setting(r, "--conv-tol-grad", f"{n}.conv_tol_grad", type=float, help="SCF orbital-gradient tolerance")
@@ -133,7 +137,8 @@ def _cmd_nonlinear(args) -> int:
                                p_tol_GPa=args.p_tol, strains=curves,
                                parts=tuple(args.parts), check_strains=checks, k_tol_GPa=args.k_tol,
                                k_tol_B_prime=args.k_tol_b_prime, k_tol_curve_GPa=args.k_tol_curve,
-                               fine_n_k=args.kmesh_fine, experiment=exp,
+                               fine_n_k=args.kmesh_fine, toec_n_k=args.toec_kmesh,
+                               toec_fine_n_k=args.toec_kmesh_fine, experiment=exp,
                                curve_smearing_Ha=config["nonlinear_references"]["curve_smearing_Ha"])
     print(f"nonlinear-references: done {res['done']}, k_converged {res['k_converged']}, "
           f"{res['cost']['scf_used']} SCFs ({res['cost']['scf_computed_this_run']} computed now)")

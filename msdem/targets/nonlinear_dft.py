@@ -284,6 +284,36 @@ def equation_of_state(point, *, a0_A: float, n_volumes: int, max_volume_strain: 
             "pressure_fit": p_fit}
 
 
+def _lagrangian(point, a_A: float):
+    """at(v, u, label) -> (S Voigt GPa, E eV): `point` at the stretch of Lagrangian strain v (Voigt) from a."""
+    def at(v, u=(0.0, 0.0, 0.0), label=""):
+        f = stretch(v)
+        r = point(a_A, f, np.asarray(u, float), label)
+        return second_piola_kirchhoff(f, r["stress_GPa"]), r["energy_eV"]
+
+    return at
+
+
+def _sublattice_response(at, a_A: float, d: float):
+    """S and E of the unstrained cell, and Γ = −W_uη/W_uu (Å per unit η4: u_x = Γ η4) with W_uu (eV/Å⁵) from the
+    energy and W_uη (eV/Å⁴) from S4 at u = d e_x: two SCFs. `at(v, u, label) -> (S Voigt GPa, E eV)`."""
+    v0 = a_A**3 / 4.0
+    zero6 = np.zeros(6)
+    s0, e0 = at(zero6, label="reference")
+    s_d, e_d = at(zero6, (d, 0.0, 0.0), f"gamma u_x={d:+.4f}")
+    w_uu = 2.0 * (e_d - e0) / (d * d * v0)  # eV/Å⁵
+    w_ue = (s_d[3] - s0[3]) / EV_PER_A3_TO_GPA / d  # eV/Å⁴
+    if not w_uu > 0:
+        raise RuntimeError(f"energy not convex in the sublattice shift at a = {a_A:.5f} Å (W_uu = {w_uu:.4g})")
+    return s0, e0, -w_ue / w_uu, w_uu, w_ue
+
+
+def sublattice_gamma(point, a_A: float, *, shift_A: float) -> float:
+    """Γ (Å per unit η4) of `point` at lattice constant a: the first-order relaxation path u = Γ η that the
+    relaxed curves start from (the same two SCFs and arithmetic as `third_order_constants`' Γ)."""
+    return float(_sublattice_response(_lagrangian(point, a_A), a_A, float(shift_A))[2])
+
+
 def third_order_constants(point, a_A: float, *, steps, shift_A: float) -> dict:
     """The relaxed third-order constants (and C11, C12, relaxed C44 beside) at lattice constant a from
     `point(a, F, u, label) -> {"energy_eV": cell energy, "stress_GPa": Cauchy 3 × 3}`, at each strain step
@@ -295,21 +325,10 @@ def third_order_constants(point, a_A: float, *, steps, shift_A: float) -> dict:
                          "(or one, for the check mesh)")
     gpa = EV_PER_A3_TO_GPA
     v0 = a_A**3 / 4.0
-
-    def at(v, u=(0.0, 0.0, 0.0), label=""):
-        f = stretch(v)
-        r = point(a_A, f, np.asarray(u, float), label)
-        return second_piola_kirchhoff(f, r["stress_GPa"]), r["energy_eV"]
-
+    at = _lagrangian(point, a_A)
     zero6 = np.zeros(6)
-    s0, e0 = at(zero6, label="reference")
     d = float(shift_A)
-    s_d, e_d = at(zero6, (d, 0.0, 0.0), f"gamma u_x={d:+.4f}")
-    w_uu = 2.0 * (e_d - e0) / (d * d * v0)  # eV/Å⁵
-    w_ue = (s_d[3] - s0[3]) / gpa / d  # eV/Å⁴
-    if not w_uu > 0:
-        raise RuntimeError(f"energy not convex in the sublattice shift at a = {a_A:.5f} Å (W_uu = {w_uu:.4g})")
-    gamma = -w_ue / w_uu  # Å per unit η4: u_x = Γ η4
+    s0, e0, gamma, w_uu, w_ue = _sublattice_response(at, a_A, d)
     per_step = {}
     for h in steps:
         e1 = np.eye(6)[0]
@@ -548,7 +567,8 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
                          p_tol_GPa: float, strains: dict, parts,
                          check_strains: dict, k_tol_GPa: float, k_tol_B_prime: float, k_tol_curve_GPa: float,
                          fine_n_k: int | None = None, experiment: dict | None = None, runner=None,
-                         curve_smearing_Ha: dict | None = None) -> dict:
+                         curve_smearing_Ha: dict | None = None, toec_n_k: int | None = None,
+                         toec_fine_n_k: int | None = None) -> dict:
     """The record (written to `output` after each part, so that what is done is usable): the relaxed
     third-order constants, the equation of state and B′, the uniaxial curves, those of `parts`, each on the n³
     mesh and on the (n − 2)³ check mesh (the curves' check at `check_strains`), with the k and step changes, the
@@ -558,7 +578,10 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
     the point function (tests: a model). The settings have their defaults in the config schema
     (nonlinear_references). `curve_smearing_Ha` {direction: σ (Ha)}: that curve's points on every mesh with
     Fermi–Dirac occupations of width σ (where the strain closes the gap, insulating occupations do not converge);
-    the reference, the constants, the equation of state and the other curves keep the insulating setting."""
+    the reference, the constants, the equation of state and the other curves keep the insulating setting.
+    `toec_n_k` (None: n): the constants' own mesh, with its check mesh toec_n_k − 2 and its finer mesh
+    `toec_fine_n_k` (None: fine_n_k), for a quantity whose k error is slower than the curves' (C111); the
+    reference a*, the equation of state and the curves stay on n."""
     runner = runner or StressRunner
     curve_smearing_Ha = {str(d): float(v) for d, v in (curve_smearing_Ha or {}).items() if v}
     bad = sorted(set(curve_smearing_Ha) - {"100", "111", "110"})
@@ -569,12 +592,26 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
         raise InputError(f"nonlinear_references.kmesh: {n_k}: expected >= 3 (the check mesh is n - 2)")
     if fine_n_k is not None and fine_n_k <= n_k:
         raise InputError(f"nonlinear_references.kmesh_fine: {fine_n_k}: expected above kmesh ({n_k}), or null")
+    tk = n_k if toec_n_k is None else int(toec_n_k)
+    tkf = fine_n_k if toec_fine_n_k is None else int(toec_fine_n_k)
+    if tk < 3:
+        raise InputError(f"nonlinear_references.toec_kmesh: {tk}: expected >= 3 (its check mesh is n - 2), or null")
+    if tkf is not None and tkf <= tk:
+        raise InputError(f"nonlinear_references.toec_kmesh_fine: {tkf}: expected above the constants' mesh "
+                         f"toec_kmesh ({tk}), or null (then kmesh_fine)")
     unknown = set(parts) - {"toec", "eos", "100", "111", "110"}
     if unknown:
         raise InputError(f"nonlinear_references.parts: {sorted(unknown)}: expected toec, eos, 100, 111 or 110")
     t0 = time.perf_counter()
-    main = runner(setting, n_k, cache_dir, conv_tol_grad)
-    check = runner(setting, n_k - 2, cache_dir, conv_tol_grad)
+    made: dict = {}  # (n, σ) -> its point function: one per mesh and setting, whatever the roles it serves
+
+    def at(n, sigma=0.0):
+        if (n, sigma) not in made:
+            made[(n, sigma)] = runner({**setting, "smearing_Ha": sigma} if sigma else setting, n, cache_dir,
+                                      conv_tol_grad)
+        return made[(n, sigma)]
+
+    main, check = at(n_k), at(n_k - 2)
     rec: dict = {
         "method": ("msdem nonlinear-references (msdem/targets/nonlinear_dft.py): PySCF KRKS + analytic stress "
                    "(pyscf.pbc.grad.krks_stress) of the 2-atom cell, time-reversal-reduced Γ-centred k-mesh; "
@@ -583,6 +620,9 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
                      "ke_cutoff_Ha": setting["ecut"], "conv_tol_Ha": setting["conv_tol"],
                      "conv_tol_grad": conv_tol_grad, "kmesh": [n_k] * 3, "kmesh_check": [n_k - 2] * 3,
                      **({"kmesh_fine": [fine_n_k] * 3} if fine_n_k else {}),
+                     **({"toec_kmesh": [tk] * 3, "toec_kmesh_check": [tk - 2] * 3,
+                         **({"toec_kmesh_fine": [tkf] * 3} if tkf else {})}
+                        if (tk, tkf) != (n_k, fine_n_k) else {}),
                      "occupations": "insulating (KRKS, doubly occupied valence bands; no smearing)",
                      **({"curve_occupations": {d: f"Fermi–Dirac smearing, σ = {v:g} Ha (the Mermin free energy and "
                                                   "its analytic stress)" for d, v in curve_smearing_Ha.items()}}
@@ -597,7 +637,7 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
                   "lengths": "Å", "energies": "eV"},
         "temperature": "static lattice (0 K, no zero-point motion)",
         "done": [], "left": ["reference", *(("toec_h2", "stress_energy_check", "toec_k_check", "toec", "stress_validation",
-                                              *(("toec_k_check_fine",) if fine_n_k else ())) if "toec" in parts
+                                              *(("toec_k_check_fine",) if tkf else ())) if "toec" in parts
                                             else ()), *(("eos",) if "eos" in parts else ()),
                               *(("smearing_validation",) if any(d in parts for d in curve_smearing_Ha) else ()),
                               *(f"uniaxial_{d}" for d in ("100", "111", "110") if d in parts),
@@ -608,37 +648,26 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
                              "note": "room temperature, adiabatic (ultrasonic): not the static-lattice DFT quantity",
                              "constants_GPa": experiment["constants_GPa"], "B_prime": experiment["B_prime"]}
 
-    extra: list = []  # the validation's 3³ runner
+    extra: list = []  # the validations' own 3³ point functions (their points are kept in stress_validation)
     curves = [d for d in ("100", "111", "110") if d in parts]
-    fine = runner(setting, fine_n_k, cache_dir, conv_tol_grad) if fine_n_k and ("toec" in parts or curves) else None
-    meshes_beside = [fine] if fine is not None else []
-    smeared: dict = {}  # σ -> the (main, check, fine) runners of the smeared setting, made when a curve needs them
+    fine = at(fine_n_k) if fine_n_k and curves else None
 
     def curve_runners(d):
-        sigma = curve_smearing_Ha.get(d)
-        if not sigma:
-            return main, check, fine
-        if sigma not in smeared:
-            st = {**setting, "smearing_Ha": sigma}
-            smeared[sigma] = (runner(st, n_k, cache_dir, conv_tol_grad), runner(st, n_k - 2, cache_dir, conv_tol_grad),
-                              runner(st, fine_n_k, cache_dir, conv_tol_grad) if fine is not None else None)
-        return smeared[sigma]
+        sigma = curve_smearing_Ha.get(d, 0.0)
+        return at(n_k, sigma), at(n_k - 2, sigma), (at(fine_n_k, sigma) if fine is not None else None)
 
     def save(part):
         rec["done"].append(part)
         rec["left"] = [p for p in rec["left"] if p != part]
-        smeared_runners = {sig: [r for r in rs if r is not None] for sig, rs in smeared.items()}
-        rec["cost"] = {**_cost(main, check, *meshes_beside, *extra, *(r for rs in smeared_runners.values() for r in rs)),
-                       "wall_s_this_run": time.perf_counter() - t0,
-                       f"k{n_k}": _cost(main), f"k{n_k - 2}": _cost(check),
-                       **({f"k{fine_n_k}_fine": _cost(fine)} if fine is not None else {}),
+        meshes = sorted(made.items())
+        rec["cost"] = {**_cost(*made.values(), *extra), "wall_s_this_run": time.perf_counter() - t0,
+                       **{f"k{n}": _cost(r) for (n, sig), r in meshes if not sig},
                        **({"validation_k3": _cost(*extra)} if extra else {}),
-                       **{f"smeared_{sig:g}_Ha": _cost(*rs) for sig, rs in smeared_runners.items()}}
+                       **{f"smeared_{sig:g}_Ha": _cost(*(r for (_, s), r in meshes if s == sig))
+                          for sig in sorted({s for (_, s), _ in meshes if s})}}
         rec["k_converged"] = bool(all(v for k, v in rec.items() if k.startswith("k_ok_")))
-        rec["points"] = {f"k{r.n_k}": {key: _point(r.cache.get(key)) for key in r.used}
-                         for r in (main, check, *meshes_beside) if hasattr(r, "cache")}
-        rec["points"].update({f"k{r.n_k}_smeared_{sig:g}_Ha": {key: _point(r.cache.get(key)) for key in r.used}
-                              for sig, rs in smeared_runners.items() for r in rs if hasattr(r, "cache")})
+        rec["points"] = {(f"k{n}_smeared_{sig:g}_Ha" if sig else f"k{n}"): {key: _point(r.cache.get(key)) for key in r.used}
+                         for (n, sig), r in meshes if hasattr(r, "cache")}
         atomic_write_json(output, rec)
         log.info("nonlinear-references: %s done, %d SCFs used (%.0f CPU s)", part, rec["cost"]["scf_used"],
                  rec["cost"]["scf_used_cpu_s"])
@@ -649,65 +678,71 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
                         "of the check mesh's points)", "p_tol_GPa": p_tol_GPa}
     save("reference")
 
+    toec: dict = {}  # mesh n -> its constants (and Γ, which the relaxed curves of that mesh start from)
+
+    def gamma_at(n):
+        return toec[n]["gamma_A"] if n in toec else sublattice_gamma(at(n), a_star, shift_A=shift_A)
+
     if "toec" in parts:
         h1, h2 = (f"{h:g}" for h in steps)
         keys = ("C11", "C12", "C44", *TOEC_KEYS)
+        tmain, tcheck = at(tk), at(tk - 2)
         # in the order that leaves a usable record at each save: the main mesh at h2, the check mesh at h2
         # (the k-check, like for like: a k error barely depends on the step), then h1 (the step convergence)
-        toec = {n_k: third_order_constants(main, a_star, steps=[steps[1]], shift_A=shift_A)}
+        toec[tk] = third_order_constants(tmain, a_star, steps=[steps[1]], shift_A=shift_A)
 
         def toec_record(part):
-            vals = toec[n_k]["values"]
+            vals = toec[tk]["values"]
             bulk = (vals["C11"] + 2 * vals["C12"]) / 3.0
             rec["toec"] = {"values_GPa": {k: vals[k] for k in TOEC_KEYS},
                            "values_are": (f"Richardson (4 C(h1) − C(h2))/3 of the main mesh, h1 = {h1}, h2 = {h2}"
-                                          if "step_change" in toec[n_k] else
+                                          if "step_change" in toec[tk] else
                                           f"the main mesh at the step h2 = {h2} alone (h1 not yet computed)"),
                            "second_order_GPa": {k: vals[k] for k in ("C11", "C12", "C44")},
-                           "main": toec[n_k], "check": toec.get(n_k - 2),
+                           "main": toec[tk], "check": toec.get(tk - 2),
                            "B_prime_identity": -(vals["C111"] + 6 * vals["C112"] + 2 * vals["C123"]) / (9 * bulk),
                            "beta_100": -(3 * vals["C11"] + vals["C111"]) / vals["C11"]}
-            if n_k - 2 in toec:
-                dk = _k_change(toec[n_k]["per_step"][h2], toec[n_k - 2]["per_step"][h2], keys)
+            if tk - 2 in toec:
+                dk = _k_change(toec[tk]["per_step"][h2], toec[tk - 2]["per_step"][h2], keys)
                 rec["toec"].update(k_change_GPa=dk, k_change_at_step=h2)
                 rec["k_ok_toec"] = bool(all(abs(dk[k]) <= k_tol_GPa for k in keys))
-            if fine_n_k in toec:  # the finer mesh decides: its change is the error of the record's own mesh
-                dkf = _k_change(toec[fine_n_k]["per_step"][h2], toec[n_k]["per_step"][h2], keys)
-                rec["toec"].update(fine=toec[fine_n_k], k_change_fine_GPa=dkf,
-                                   k_check_is=(f"the {fine_n_k}³ mesh against the {n_k}³ at the step h2 = {h2}, at the "
-                                               f"same a* (k_change_GPa: {n_k}³ against {n_k - 2}³, the coarser mesh's error)"))
+            if tkf in toec:  # the finer mesh decides: its change is the error of the record's own mesh
+                dkf = _k_change(toec[tkf]["per_step"][h2], toec[tk]["per_step"][h2], keys)
+                rec["toec"].update(fine=toec[tkf], k_change_fine_GPa=dkf,
+                                   k_check_is=(f"the {tkf}³ mesh against the {tk}³ at the step h2 = {h2}, at the "
+                                               f"same a* (k_change_GPa: {tk}³ against {tk - 2}³, the coarser mesh's error)"))
                 rec["k_ok_toec"] = bool(all(abs(dkf[k]) <= k_tol_GPa for k in keys))
-            if "step_change" in toec[n_k]:
-                rec["toec"].update(step_change_GPa=toec[n_k]["step_change"],
-                                   truncation_estimate_GPa={k: abs(v) / 3.0 for k, v in toec[n_k]["step_change"].items()})
+            if "step_change" in toec[tk]:
+                rec["toec"].update(step_change_GPa=toec[tk]["step_change"],
+                                   truncation_estimate_GPa={k: abs(v) / 3.0 for k, v in toec[tk]["step_change"].items()})
             save(part)
 
         toec_record("toec_h2")
         # the analytic S1 at η1 = h1 against the energies at 0 and 2 h1 of the same mesh: a central difference,
         # its truncation C111 h1²/6 removed with the record's C111
-        m, v0 = toec[n_k], a_star**3 / 4.0
+        m, v0 = toec[tk], a_star**3 / 4.0
         f1 = stretch(steps[0] * np.eye(6)[0])
-        analytic = float(second_piola_kirchhoff(f1, main(a_star, f1, np.zeros(3), f"toec eta1={steps[0]:+.4f}")
+        analytic = float(second_piola_kirchhoff(f1, tmain(a_star, f1, np.zeros(3), f"toec eta1={steps[0]:+.4f}")
                                                 ["stress_GPa"])[0])
         fd = (m["per_step"][h2]["E_eta1_plus_eV"] - m["reference_energy_eV"]) / (steps[1] * v0) * EV_PER_A3_TO_GPA
         trunc = m["values"]["C111"] * steps[0] ** 2 / 6.0
         rec["stress_validation"] = {
-            "energy_difference": {"kmesh": [n_k] * 3, "eta1": steps[0], "half_step": steps[0],
+            "energy_difference": {"kmesh": [tk] * 3, "eta1": steps[0], "half_step": steps[0],
                                   "S1_analytic_GPa": analytic, "S1_energy_difference_GPa": fd,
                                   "difference_truncation_GPa": trunc,
                                   "analytic_minus_corrected_difference_GPa": analytic - (fd - trunc)}}
         save("stress_energy_check")
-        toec[n_k - 2] = third_order_constants(check, a_star, steps=[steps[1]], shift_A=shift_A)
+        toec[tk - 2] = third_order_constants(tcheck, a_star, steps=[steps[1]], shift_A=shift_A)
         toec_record("toec_k_check")
-        toec[n_k] = third_order_constants(main, a_star, steps=steps, shift_A=shift_A)
+        toec[tk] = third_order_constants(tmain, a_star, steps=steps, shift_A=shift_A)
         toec_record("toec")
         if getattr(main, "validates_time_reversal", False):  # the IBZ stress against the full-mesh kernel, 3³
             extra.append(runner(setting, 3, cache_dir, conv_tol_grad))
             rec["stress_validation"]["time_reversal_vs_full_mesh"] = validate_time_reversal(
                 extra[-1], a_star, strain=steps[1])
         save("stress_validation")
-        if fine is not None:
-            toec[fine_n_k] = third_order_constants(fine, a_star, steps=[steps[1]], shift_A=shift_A)
+        if tkf:
+            toec[tkf] = third_order_constants(at(tkf), a_star, steps=[steps[1]], shift_A=shift_A)
             toec_record("toec_k_check_fine")
     if "eos" in parts:
         _eos_part(rec, main, check, a_star, n_k, n_volumes, max_volume_strain, k_tol_B_prime, save)
@@ -724,7 +759,8 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
                 log.warning("smearing sigma = %g Ha: its stress is off by more than %g GPa (%s)", sigma,
                             k_tol_curve_GPa / 4.0, {k: sv[k]["difference_GPa"] for k in ("gapped", "closed")})
         save("smearing_validation")
-    _curve_parts(rec, curve_runners, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa, save)
+    _curve_parts(rec, curve_runners, gamma_at, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa,
+                 save)
     return rec
 
 
@@ -744,22 +780,22 @@ def _eos_part(rec, main, check, a_star, n_k, n_volumes, max_volume_strain, k_tol
     save("eos")
 
 
-def _curve_parts(rec, curve_runners, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa,
+def _curve_parts(rec, curve_runners, gamma_at, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa,
                  save) -> None:
     """The uniaxial curves of `parts` on both meshes and their k changes; with the finer mesh (as for the
     constants) also its stresses at the check strains, whose change from the main mesh then decides the
     curve's k-check (the error of the record's own mesh). Every curve's two meshes come before any curve's
     finer mesh (the costliest SCFs: a record can stop there with its curves in place, `left` naming the rest).
-    `curve_runners(d)`: the (main, check, fine or None) point functions of direction d."""
+    `curve_runners(d)`: the (main, check, fine or None) point functions of direction d; `gamma_at(n)`: Γ of the
+    insulating n-mesh (the relaxed curves' first prediction of the sublattice shift)."""
     todo = [d for d in ("100", "111", "110") if d in parts]
     for d in todo:
         if d != "100" and "toec" not in parts:
             raise InputError(f"nonlinear_references.parts: {d} needs toec (its relaxation starts from Γ)")
-    main, check, fine = curve_runners("100")
-    role = {main.n_k: "main", check.n_k: "check", **({fine.n_k: "fine"} if fine is not None else {})}
+    fine = curve_runners("100")[2]
 
     def gam(d, k):
-        return rec["toec"][role[k]]["gamma_A"] if d != "100" else 0.0
+        return gamma_at(k) if d != "100" else 0.0
 
     def change(at, other, sign):
         return {f"{e:+.4f}": sign * float(at[e] - s) for e, s in zip(other["strain"], other["sigma_nn_GPa"]) if e in at}

@@ -146,17 +146,16 @@ def test_a_broken_symmetry_point_is_named_and_not_scored(tmp_path):
         assert scored["strain"] == [e for e in strains if e not in bad] and scored["asymmetric_strains"] == bad
 
 
-def _run(tmp_path, k_error, parts=("toec", "eos", "100"), fine_n_k=None):
+def _run(tmp_path, k_error, parts=("toec", "eos", "100"), fine_n_k=None, **kw):
     def runner(setting, n_k, cache_dir, conv_tol_grad):
         return TersoffPoint(n_k=n_k, k_error=k_error)
 
     a0 = equilibrium_lattice_constant(PAPER_TABLE2)
+    kw = {"strains": {"100": [-0.05, 0.05]}, "check_strains": {"100": [0.05]}, "runner": runner, **kw}
     return nd.nonlinear_references(SETTING, tmp_path, tmp_path / "r.json", n_k=6, conv_tol_grad=1e-6,
                                    steps=[0.01, 0.02], shift_A=0.02, n_volumes=5, max_volume_strain=0.06,
-                                   a_guess_A=a0 * 1.002, bulk_guess_GPa=100.0, p_tol_GPa=1e-4,
-                                   strains={"100": [-0.05, 0.05]}, parts=parts,
-                                   check_strains={"100": [0.05]}, k_tol_GPa=10.0, k_tol_B_prime=0.1,
-                                   k_tol_curve_GPa=0.2, fine_n_k=fine_n_k, runner=runner)
+                                   a_guess_A=a0 * 1.002, bulk_guess_GPa=100.0, p_tol_GPa=1e-4, parts=parts,
+                                   k_tol_GPa=10.0, k_tol_B_prime=0.1, k_tol_curve_GPa=0.2, fine_n_k=fine_n_k, **kw)
 
 
 def test_record_k_check_passes_and_fails_on_the_model(tmp_path):
@@ -190,13 +189,46 @@ def test_the_finer_mesh_decides_the_toec_k_check(tmp_path):
     assert rec["toec"]["k_change_GPa"]["C111"] == pytest.approx(300.0 * 2 * (1 / 36 - 1 / 16), abs=0.1)
     assert rec["toec"]["k_change_fine_GPa"]["C111"] == pytest.approx(300.0 * 2 * (1 / 64 - 1 / 36), abs=0.1)
     assert rec["k_ok_toec"] and rec["settings"]["kmesh_fine"] == [8, 8, 8]
-    assert rec["cost"]["k8_fine"]["scf_used"] == 10  # the reference, the shift, 8 strains at h2
+    assert rec["cost"]["k8"]["scf_used"] == 10  # the reference, the shift, 8 strains at h2
     bad = _run(tmp_path, 600.0, parts=("toec",), fine_n_k=8)
     assert not bad["k_ok_toec"] and not bad["k_converged"]
     from msdem.errors import InputError
 
     with pytest.raises(InputError, match="kmesh_fine: 6: expected above kmesh"):
         _run(tmp_path, 0.0, parts=("toec",), fine_n_k=6)
+
+
+def test_the_constants_can_have_their_own_meshes(tmp_path):
+    """toec_n_k = 8, toec_fine_n_k = 10 beside the curves' 6 (check 4, fine 8): the constants come from the 8-mesh
+    (the model's k error in C111, k_error·2/n², at n = 8), checked against 6 and decided by 10; the reference a*
+    and the curves stay on 6, and the [111] curve, whose 4-mesh has no constants now, starts from that mesh's own
+    Γ: its values are those of the run with every part on 6, to the bit. Each mesh is one point function."""
+    kw = dict(parts=("toec", "100", "111"), strains={"100": [0.05], "111": [-0.05, 0.05]},
+              check_strains={"100": [0.05], "111": [0.05]}, fine_n_k=8)
+    made = []
+
+    def runner(setting, n_k, cache_dir, conv_tol_grad):
+        made.append(n_k)
+        return TersoffPoint(n_k=n_k, k_error=300.0)
+
+    rec = _run(tmp_path, 300.0, toec_n_k=8, toec_fine_n_k=10, **{**kw, "runner": runner})
+    same = _run(tmp_path, 300.0, **kw)
+    exact = elastic_constants_fast(PAPER_TABLE2, rec["reference"]["a0_A"])["C111"]
+    assert rec["toec"]["values_GPa"]["C111"] == pytest.approx(exact + 300.0 * 2 / 64, abs=1.0)
+    assert rec["toec"]["k_change_GPa"]["C111"] == pytest.approx(300.0 * 2 * (1 / 64 - 1 / 36), abs=0.1)
+    assert rec["toec"]["k_change_fine_GPa"]["C111"] == pytest.approx(300.0 * 2 * (1 / 100 - 1 / 64), abs=0.1)
+    assert rec["settings"]["toec_kmesh"] == [8] * 3 and rec["settings"]["toec_kmesh_fine"] == [10] * 3
+    assert rec["settings"]["kmesh"] == [6] * 3 and "toec_kmesh" not in same["settings"]
+    assert rec["reference"] == same["reference"]
+    for d in ("100", "111"):
+        assert json.dumps(rec[f"uniaxial_{d}"], sort_keys=True) == json.dumps(same[f"uniaxial_{d}"], sort_keys=True)
+    assert sorted(made) == [4, 6, 8, 10]  # one point function per mesh
+    assert rec["cost"]["k10"]["scf_used"] == 10  # the reference, the shift, 8 strains at h2
+    assert rec["cost"]["k4"]["scf_used"] == same["cost"]["k4"]["scf_used"] - 8  # no constants there: Γ's 2 SCFs kept
+    from msdem.errors import InputError
+
+    with pytest.raises(InputError, match="toec_kmesh_fine: 8: expected above the constants' mesh"):
+        _run(tmp_path, 0.0, toec_n_k=8, **kw)
 
 
 def test_the_finer_mesh_decides_the_curves_k_check(tmp_path):
@@ -210,7 +242,7 @@ def test_the_finer_mesh_decides_the_curves_k_check(tmp_path):
     assert u["k_change_GPa"]["+0.0500"] == pytest.approx(4000.0 * tr2 * (1 / 36 - 1 / 16), abs=1e-9)
     assert u["k_change_fine_GPa"]["+0.0500"] == pytest.approx(4000.0 * tr2 * (1 / 64 - 1 / 36), abs=1e-9)
     assert rec["k_ok_uniaxial_100"] and rec["done"][-2:] == ["uniaxial_100", "uniaxial_100_k_check_fine"]
-    assert rec["cost"]["k8_fine"]["scf_used"] == 1 and not rec["left"]
+    assert rec["cost"]["k8"]["scf_used"] == 1 and not rec["left"]
     bad = _run(tmp_path, 8000.0, parts=("100",), fine_n_k=8)
     assert not bad["k_ok_uniaxial_100"] and not bad["k_converged"]
 

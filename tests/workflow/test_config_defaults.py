@@ -182,6 +182,8 @@ MIRRORS = {
     ("polytype-references", "--volume-strain"): "polytype_references.volume_strain",
     ("nonlinear-references", "--kmesh"): "nonlinear_references.kmesh",
     ("nonlinear-references", "--kmesh-fine"): "nonlinear_references.kmesh_fine",
+    ("nonlinear-references", "--toec-kmesh"): "nonlinear_references.toec_kmesh",
+    ("nonlinear-references", "--toec-kmesh-fine"): "nonlinear_references.toec_kmesh_fine",
     ("nonlinear-references", "--parts"): "nonlinear_references.parts",
     ("nonlinear-references", "--steps"): "nonlinear_references.steps",
     ("nonlinear-references", "--shift"): "nonlinear_references.shift_A",
