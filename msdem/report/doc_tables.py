@@ -427,7 +427,11 @@ def table_dft_nonlinear(src: dict) -> str:
         against = f"{fine}³ − {n}³" if "k_change_fine_GPa" in c else f"{n}³ − {n - 2}³"
         out.append(f"Uniaxial strain along [{d}] (F = I + ε n⊗n, Cauchy σ_nn):\n\n" + "\n".join(rows) + "\n\n"
                    + f"k change {against}: " + ", ".join(f"{v:+.3f} GPa at ε = {k}" for k, v in dk.items())
-                   + f" (tolerance {r['settings']['k_tol_curve_GPa']:g} GPa).")
+                   + f" (tolerance {r['settings']['k_tol_curve_GPa']:g} GPa)."
+                   + (f" Against the record's constants to third order (|ε| ≤ {ac['max_strain']:g}): "
+                      + ", ".join(f"{v['difference_GPa']:+.3f} GPa at ε = {k}" for k, v in ac["points"].items())
+                      + f" ({'within' if ac['ok'] else 'beyond'} {ac['tol_GPa']:g} GPa)."
+                      if (ac := c.get("against_constants")) else ""))
     flags = ", ".join(f"{k[5:]} {'passes' if v else 'fails'}" for k, v in r.items() if k.startswith("k_ok_"))
     cost = r["cost"]
     missing = [*r["left"], *(f"uniaxial_{d}" for d in ("100", "111", "110")

@@ -432,6 +432,33 @@ def uniaxial_curve(point, a_A: float, direction: str, strains, *, gamma_A: float
     return out
 
 
+CONSISTENCY_MAX_STRAIN = 0.025
+"""The curve points (|ε| at most this) held to the record's own constants' third-order model: there the
+fourth-order terms are small (the [111] 6³ curve minus that model: +1.44 GPa at −10 %, +0.53 at +10 %, so about
+0.02 at 2.5 % as ε³) and so are the k errors of either (C11's 6³ → 8³ change −0.37 GPa times 0.025: 0.01),
+while an unrelaxed [111] curve, or a linear one, is off by more than 0.25 GPa there."""
+
+
+def curve_against_constants(toec: dict, direction: str, curve: dict, *, tol_GPa: float,
+                            max_strain: float = CONSISTENCY_MAX_STRAIN) -> dict:
+    """A curve's points with |ε| <= max_strain against σ_nn of the record's own constants (S = C2 η + ½ C3 η η,
+    msdem.nonlinear.third_order_uniaxial_stress; `toec`: the record's toec part), which the curve must follow to
+    third order: a check of the curve's relaxation and of the constants at once, from SCFs that share no
+    geometry. ok: every difference within tol_GPa."""
+    from msdem.elasticity import cubic_stiffness_gpa, voigt_stiffness
+    from msdem.nonlinear import cubic_third_order_voigt, third_order_uniaxial_stress
+
+    c2, c3 = toec["second_order_GPa"], toec["values_GPa"]
+    pts = [(e, x) for e, x in zip(curve["strain"], curve["sigma_nn_GPa"]) if abs(e) <= max_strain + 1e-12]
+    model = third_order_uniaxial_stress(voigt_stiffness(cubic_stiffness_gpa(c2["C11"], c2["C12"], c2["C44"])),
+                                        cubic_third_order_voigt(*(c3[k] for k in TOEC_KEYS)),
+                                        DIRECTIONS[direction], [e for e, _ in pts])
+    rows = {f"{e:+.4f}": {"sigma_nn_curve_GPa": x, "sigma_nn_constants_GPa": float(m), "difference_GPa": x - float(m)}
+            for (e, x), m in zip(pts, model)}
+    return {"max_strain": max_strain, "tol_GPa": tol_GPa, "points": rows,
+            "ok": bool(rows) and all(abs(r["difference_GPa"]) <= tol_GPa for r in rows.values())}
+
+
 SYMMETRY_TOL_GPA = 0.01
 """Largest |σ − P·σ·Pᵀ| (GPa) a curve point may keep under the strained crystal's symmetry (`_axis_symmetry`);
 the symmetric points of the record agree to the 4 printed decimals, a broken-symmetry SCF (seen at [111] −5 %)
@@ -806,6 +833,12 @@ def _curve_parts(rec, curve_runners, gamma_at, a_star, n_k, parts, strains, chec
         c_chk = uniaxial_curve(check, a_star, d, check_strains[d], gamma_A=gam(d, n_k - 2), shift_A=shift_A)
         dk = change(dict(zip(c_main["strain"], c_main["sigma_nn_GPa"])), c_chk, 1.0)
         rec[f"uniaxial_{d}"] = {"main": c_main, "check": c_chk, "k_change_GPa": dk}
+        if "toec" in rec:  # the small strains to third order in the record's constants (half the k tolerance)
+            rec[f"uniaxial_{d}"]["against_constants"] = curve_against_constants(
+                rec["toec"], d, c_main, tol_GPa=k_tol_curve_GPa / 2.0)
+            if not rec[f"uniaxial_{d}"]["against_constants"]["ok"]:
+                log.warning("uniaxial %s: the curve's small strains depart from the record's constants by more than "
+                            "%g GPa: %s", d, k_tol_curve_GPa / 2.0, rec[f"uniaxial_{d}"]["against_constants"]["points"])
         rec[f"k_ok_uniaxial_{d}"] = bool(all(abs(v) <= k_tol_curve_GPa for v in dk.values()))
         spread = dict(zip(c_main["strain"], c_main["symmetry_spread_GPa"]))
         rec[f"uniaxial_{d}"]["asymmetric_strains"] = [e for e, v in spread.items() if v > SYMMETRY_TOL_GPA]

@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from msdem.nonlinear import TOEC_KEYS, _PrimitiveCellEngine, elastic_constants_fast, uniaxial_strain_stress
+from msdem.nonlinear import (TOEC_KEYS, _PrimitiveCellEngine, elastic_constants_fast, uniaxial_modulus,
+                             uniaxial_strain_stress)
 from msdem.properties import equilibrium_lattice_constant
 from msdem.targets import nonlinear_dft as nd
 from msdem.tersoff import PAPER_TABLE2
@@ -119,6 +120,33 @@ def test_uniaxial_curves_match_the_exact_relaxed_tersoff_curve(direction):
     if direction != "100":  # unrelaxed, the [111] and [110] curves differ by more than the tolerance
         unrelaxed = uniaxial_strain_stress(PAPER_TABLE2, [float(c) for c in direction], strains, relax=False)
         assert np.max(np.abs(unrelaxed - exact)) > 0.2
+
+
+@pytest.mark.parametrize("direction", ["100", "111"])
+def test_a_curve_follows_its_records_constants_at_small_strain_and_wrong_curves_do_not(direction):
+    """curve_against_constants: the relaxed curve of the Tersoff set at ±2.5 % agrees with the third-order model of
+    the constants extracted from the same point function (the fourth-order remainder and the parabola's error, a
+    few 0.01 GPa) within the record's 0.1 GPa; the unrelaxed [111] curve, the linear law M ε and the opposite
+    nonlinearity (M ε minus the third-order part) fail it."""
+    point = TersoffPoint()
+    toec = nd.third_order_constants(point, point.a0, steps=[0.01, 0.02], shift_A=0.02)
+    rec_toec = {"second_order_GPa": {k: toec["values"][k] for k in ("C11", "C12", "C44")},
+                "values_GPa": {k: toec["values"][k] for k in TOEC_KEYS}}
+    strains = [-0.05, -0.025, 0.025, 0.05]
+    curve = nd.uniaxial_curve(point, point.a0, direction, strains, gamma_A=toec["gamma_A"], shift_A=0.02)
+    ok = nd.curve_against_constants(rec_toec, direction, curve, tol_GPa=0.1)
+    assert ok["ok"] and sorted(ok["points"]) == ["+0.0250", "-0.0250"]
+    assert max(abs(r["difference_GPa"]) for r in ok["points"].values()) < 0.05
+    c2 = rec_toec["second_order_GPa"]
+    m = uniaxial_modulus(c2["C11"], c2["C12"], c2["C44"], [float(c) for c in direction])
+    linear = {"strain": strains, "sigma_nn_GPa": [m * e for e in strains]}
+    opposite = {"strain": strains, "sigma_nn_GPa": [2 * m * e - s for e, s in zip(strains, curve["sigma_nn_GPa"])]}
+    wrong = [linear, opposite]
+    if direction == "111":
+        wrong.append({"strain": strains, "sigma_nn_GPa": list(uniaxial_strain_stress(
+            PAPER_TABLE2, [1.0, 1.0, 1.0], strains, relax=False))})
+    for bad in wrong:
+        assert not nd.curve_against_constants(rec_toec, direction, bad, tol_GPa=0.1)["ok"]
 
 
 def test_a_broken_symmetry_point_is_named_and_not_scored(tmp_path):
@@ -434,8 +462,9 @@ def test_committed_record_replays_from_its_points_at_the_default_settings(tmp_pa
     again = json.loads(out.read_text())
     assert again["done"] == rec["done"]
     for part in ("reference", "toec", "eos", "B_prime", "uniaxial_100", "uniaxial_111", "uniaxial_110"):
-        if part in rec and part in again:
-            assert json.dumps(again[part], sort_keys=True) == json.dumps(rec[part], sort_keys=True), part
+        if part in rec and part in again:  # what the record holds (a later version may add checks beside)
+            kept = {k: v for k, v in again[part].items() if k in rec[part]} if isinstance(rec[part], dict) else again[part]
+            assert json.dumps(kept, sort_keys=True) == json.dumps(rec[part], sort_keys=True), part
     if "stress_validation" in rec:
         assert again["stress_validation"]["energy_difference"] == rec["stress_validation"]["energy_difference"]
     deciding = "k_change_fine_GPa" if "k_change_fine_GPa" in rec.get("toec", {}) else "k_change_GPa"
