@@ -436,7 +436,8 @@ CONSISTENCY_MAX_STRAIN = 0.025
 """The curve points (|ε| at most this) held to the record's own constants' third-order model: there the
 fourth-order terms are small (the [111] 6³ curve minus that model: +1.44 GPa at −10 %, +0.53 at +10 %, so about
 0.02 at 2.5 % as ε³) and so are the k errors of either (C11's 6³ → 8³ change −0.37 GPa times 0.025: 0.01),
-while an unrelaxed [111] curve, or a linear one, is off by more than 0.25 GPa there."""
+while on the paper's Tersoff set (tests) the linear law is off by 0.12-0.15 GPa along [100] and 0.23-0.27 along
+[111] there, and the unrelaxed [111] curve by 0.7-1.8 GPa."""
 
 
 def curve_against_constants(toec: dict, direction: str, curve: dict, *, tol_GPa: float,
