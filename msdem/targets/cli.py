@@ -61,6 +61,8 @@ def register(sub) -> None:
     add_setting(r, "--k-tol-b-prime", f"{n}.k_tol_B_prime", type=float, help="largest k change of B′")
     add_setting(r, "--k-tol-curve", f"{n}.k_tol_curve_GPa", type=float, help="largest k change of a curve's stress (GPa)")
     add_setting(r, "--experiment", f"{n}.experiment", help="the experimental reference shown beside")
+    r.add_argument("--cache-only", action="store_true",
+                   help="run no SCF: write the record from the cache and stop at the first point it lacks")
     r.set_defaults(func=_cmd_nonlinear)
 
 
@@ -120,8 +122,12 @@ def _cmd_polytypes(args) -> int:
 
 
 def _cmd_nonlinear(args) -> int:
+    import functools
+    import json
+    import os
+
     from msdem.config import load_config, load_yaml
-    from msdem.targets.nonlinear_dft import nonlinear_references
+    from msdem.targets.nonlinear_dft import CacheMiss, StressRunner
     from msdem.targets.pyscf_dft import resolve_settings
 
     config = load_config(args.config)  # the flags' defaults are its nonlinear_references (msdem.cli.with_config)
@@ -129,17 +135,31 @@ def _cmd_nonlinear(args) -> int:
     if primary.get("ecut") is None:
         raise InputError(f"{args.config}: targets.pyscf.ecut: the strained cells need a plane-wave cutoff (not a fixed mesh)")
     exp = load_yaml(args.experiment) if args.experiment else None
-    curves = {d: list(args.strains) for d in ("100", "111", "110")}
-    checks = {d: list(args.curve_check_strains) for d in ("100", "111", "110")}
-    res = nonlinear_references(primary, args.cache, args.output, n_k=args.kmesh, conv_tol_grad=args.conv_tol_grad,
-                               steps=args.steps, shift_A=args.shift, n_volumes=args.volumes,
-                               max_volume_strain=args.volume_strain, a_guess_A=args.a_guess, bulk_guess_GPa=args.bulk_guess,
-                               p_tol_GPa=args.p_tol, strains=curves,
-                               parts=tuple(args.parts), check_strains=checks, k_tol_GPa=args.k_tol,
-                               k_tol_B_prime=args.k_tol_b_prime, k_tol_curve_GPa=args.k_tol_curve,
-                               fine_n_k=args.kmesh_fine, toec_n_k=args.toec_kmesh,
-                               toec_fine_n_k=args.toec_kmesh_fine, experiment=exp,
-                               curve_smearing_Ha=config["nonlinear_references"]["curve_smearing_Ha"])
+    runner = functools.partial(StressRunner, cache_only=True) if args.cache_only else None
+    try:
+        res = _nonlinear(args, config, primary, exp, runner)
+    except CacheMiss as miss:
+        done = json.loads(open(args.output).read())["done"] if os.path.exists(args.output) else []
+        print(f"nonlinear-references --cache-only: stopped at the first point the cache lacks, {miss}; "
+              f"{args.output} holds {done or 'nothing'}")
+        return 0
     print(f"nonlinear-references: done {res['done']}, k_converged {res['k_converged']}, "
           f"{res['cost']['scf_used']} SCFs ({res['cost']['scf_computed_this_run']} computed now)")
     return 0
+
+
+def _nonlinear(args, config, primary, exp, runner) -> dict:
+    """nonlinear_references with the command line's settings (`runner`: None, PySCF)."""
+    from msdem.targets.nonlinear_dft import nonlinear_references
+
+    curves = {d: list(args.strains) for d in ("100", "111", "110")}
+    checks = {d: list(args.curve_check_strains) for d in ("100", "111", "110")}
+    return nonlinear_references(primary, args.cache, args.output, n_k=args.kmesh, conv_tol_grad=args.conv_tol_grad,
+                                steps=args.steps, shift_A=args.shift, n_volumes=args.volumes,
+                                max_volume_strain=args.volume_strain, a_guess_A=args.a_guess,
+                                bulk_guess_GPa=args.bulk_guess, p_tol_GPa=args.p_tol, strains=curves,
+                                parts=tuple(args.parts), check_strains=checks, k_tol_GPa=args.k_tol,
+                                k_tol_B_prime=args.k_tol_b_prime, k_tol_curve_GPa=args.k_tol_curve,
+                                fine_n_k=args.kmesh_fine, toec_n_k=args.toec_kmesh,
+                                toec_fine_n_k=args.toec_kmesh_fine, experiment=exp,
+                                curve_smearing_Ha=config["nonlinear_references"]["curve_smearing_Ha"], runner=runner)

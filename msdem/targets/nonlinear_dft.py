@@ -118,11 +118,16 @@ def tr_reduced_stress(mf, kpts) -> np.ndarray:
     return 0.5 * (s + s.T)
 
 
+class CacheMiss(LookupError):
+    """A cache-only StressRunner was asked for an SCF its cache lacks."""
+
+
 class StressRunner:
     """Energy (eV, cell) and Cauchy stress (GPa) of the strained 2-atom cell at one setting and n³ mesh,
-    cached per mesh; `used` maps each geometry it served to its recorded SCF wall and CPU seconds."""
+    cached per mesh; `used` maps each geometry it served to its recorded SCF wall and CPU seconds.
+    cache_only: a point the cache lacks raises CacheMiss instead of running PySCF (a record from the cache alone)."""
 
-    def __init__(self, setting: dict, n_k: int, cache_dir, conv_tol_grad: float):
+    def __init__(self, setting: dict, n_k: int, cache_dir, conv_tol_grad: float, *, cache_only: bool = False):
         import pyscf
 
         self.setting, self.n_k, self.conv_tol_grad = setting, int(n_k), float(conv_tol_grad)
@@ -138,6 +143,7 @@ class StressRunner:
         digest = hashlib.sha256(json.dumps(self.header, sort_keys=True).encode()).hexdigest()[:10]
         self.cache = SCFCache(Path(cache_dir) / f"nonlinear_k{self.n_k}_{digest}.json", self.header)
         self.used: dict = {}
+        self.cache_only = bool(cache_only)
         self.n_scf, self.scf_s, self.cpu_s = 0, 0.0, 0.0
         self._dm = None
 
@@ -156,6 +162,8 @@ class StressRunner:
     def _point(self, key: str, cell_A, pos_A, label: str, *, full_mesh: bool) -> dict:
         """The cached SCF of `key`, computed (and counted) when the cache lacks it."""
         rec = self.cache.get(key)
+        if rec is None and self.cache_only:
+            raise CacheMiss(f"k{self.n_k} {label} (geometry {key}) is not in {self.cache.path}")
         if rec is None:
             rec = self._scf(cell_A, pos_A, label, full_mesh=full_mesh)
             self.cache.put(key, rec)

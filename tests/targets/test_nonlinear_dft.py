@@ -357,6 +357,36 @@ def test_a_rerun_reproduces_the_record_from_the_stress_runners_cache(tmp_path, m
     assert first["cost"]["scf_used_cpu_s"] == pytest.approx(1.5 * n_first)
 
 
+def test_a_cache_only_run_writes_what_the_cache_holds_and_names_the_first_point_it_lacks(tmp_path, monkeypatch):
+    """StressRunner(cache_only=True) serves the cached SCFs and raises CacheMiss (mesh, label, cache file) for a
+    point the cache lacks, without running PySCF: the record written so far holds every part before it."""
+    model = TersoffPoint()
+    calls = []
+
+    def fake_scf(self, cell_A, pos_A, label, full_mesh=False):
+        calls.append(label)
+        e, _, virial = model.engine.compute(np.asarray(pos_A), np.asarray(cell_A))
+        return {"label": label, "energy_eV": float(e), "wall_s": 2.0, "cpu_s": 1.5,
+                "stress_GPa": (virial / abs(np.linalg.det(cell_A)) * EV_PER_A3_TO_GPA).tolist()}
+
+    monkeypatch.setattr(nd.StressRunner, "_scf", fake_scf)
+    kw = dict(n_k=4, conv_tol_grad=1e-6, steps=[0.01, 0.02], shift_A=0.02, n_volumes=5, max_volume_strain=0.06,
+              a_guess_A=model.a0, bulk_guess_GPa=100.0, p_tol_GPa=1e-4, strains={"100": [0.05]},
+              parts=("toec", "100"), check_strains={"100": [0.05]}, k_tol_GPa=10.0, k_tol_B_prime=0.1,
+              k_tol_curve_GPa=0.2)
+    first = nd.nonlinear_references(SETTING, tmp_path / "cache", tmp_path / "a.json", **kw)
+    n_first = len(calls)
+    cached = lambda s, n, c, g: nd.StressRunner(s, n, c, g, cache_only=True)  # noqa: E731
+    again = nd.nonlinear_references(SETTING, tmp_path / "cache", tmp_path / "b.json", runner=cached, **kw)
+    assert len(calls) == n_first and again["uniaxial_100"] == first["uniaxial_100"]
+    with pytest.raises(nd.CacheMiss, match=r"k4 uniaxial 100 eps=\+0.0750 .* is not in .*nonlinear_k4_"):
+        nd.nonlinear_references(SETTING, tmp_path / "cache", tmp_path / "c.json", runner=cached,
+                                **{**kw, "strains": {"100": [0.05, 0.075]}})
+    assert len(calls) == n_first
+    partial = json.loads((tmp_path / "c.json").read_text())
+    assert partial["done"][-1] == "stress_validation" and partial["left"] == ["uniaxial_100"]
+
+
 def _dft_record(tmp_path, constants):
     rec = {"toec": {"values_GPa": constants, "second_order_GPa": {"C11": 157.0, "C12": 60.0, "C44": 76.0}},
            "B_prime": {"value": 4.1}, "k_converged": True,
