@@ -535,7 +535,8 @@ def validate_smearing(insulating, smeared, a_A: float, *, tol_GPa: float, gapped
                       "free_energy_difference_h_GPa": fd_h, "free_energy_difference_2h_GPa": fd_2h,
                       "free_energy_difference_GPa": fd, "difference_GPa": analytic - fd}}
     out["ok"] = bool(abs(out["gapped"]["difference_GPa"]) <= tol_GPa and abs(out["closed"]["difference_GPa"]) <= tol_GPa)
-    out["points"] = {key: _point(r.cache.get(key)) for r in (insulating, smeared) if hasattr(r, "cache") for key in r.used}
+    out["points"] = {role: {key: _point(r.cache.get(key)) for key in r.used}  # the gapped point's geometry is in both
+                     for role, r in (("insulating", insulating), ("smeared", smeared)) if hasattr(r, "cache")}
     return out
 
 
@@ -545,17 +546,23 @@ def _point(entry: dict) -> dict:
 
 
 class RecordReplay:
-    """A point function that serves a record's own points by geometry key (`points` of the record, one mesh),
+    """A point function that serves a record's own points by geometry key (`points` of the record, one mesh and
+    occupation setting: insulating, or smeared with width `sigma_Ha`, with the validations' points of that mesh),
     raising KeyError for a geometry the record lacks: the record reproduces from what it holds."""
 
-    def __init__(self, record: dict, n_k: int):
+    def __init__(self, record: dict, n_k: int, sigma_Ha: float = 0.0):
         self.n_k, self.setting, self.conv_tol_grad = int(n_k), None, record["settings"]["conv_tol_grad"]
-        validation = record.get("stress_validation", {}).get("time_reversal_vs_full_mesh")
+        self.sigma_Ha = float(sigma_Ha or 0.0)
+        sv = record.get("stress_validation", {})
+        validation = sv.get("time_reversal_vs_full_mesh")
         self.validates_time_reversal = validation is not None
-        if validation is not None and validation["kmesh"][0] == self.n_k:
-            self.entries = validation["points"]
-        else:
-            self.entries = record["points"][f"k{self.n_k}"]
+        name = f"k{self.n_k}_smeared_{self.sigma_Ha:g}_Ha" if self.sigma_Ha else f"k{self.n_k}"
+        self.entries = dict(record.get("points", {}).get(name, {}))
+        if validation is not None and validation["kmesh"][0] == self.n_k and not self.sigma_Ha:
+            self.entries.update(validation["points"])
+        for sig, check in sv.get("smearing", {}).items():
+            if check["kmesh"][0] == self.n_k and (not self.sigma_Ha or float(sig) == self.sigma_Ha):
+                self.entries.update(check["points"]["smeared" if self.sigma_Ha else "insulating"])
         self.cache = self
         self.used: dict = {}
         self.n_scf, self.cpu_s = 0, 0.0
@@ -591,7 +598,7 @@ def _cost(*runners) -> dict:
     used = {}
     for r in runners:
         for key, u in r.used.items():
-            used[(r.n_k, key)] = u
+            used[(r.n_k, getattr(r, "sigma_Ha", 0.0), key)] = u  # one geometry on two settings: two SCFs
     return {"scf_used": len(used), "scf_used_wall_s": float(sum(u["wall_s"] for u in used.values())),
             "scf_used_cpu_s": float(sum(u["cpu_s"] for u in used.values())),
             "scf_computed_this_run": int(sum(r.n_scf for r in runners)),
@@ -660,6 +667,7 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
                          **({"toec_kmesh_fine": [tkf] * 3} if tkf else {})}
                         if (tk, tkf) != (n_k, fine_n_k) else {}),
                      "occupations": "insulating (KRKS, doubly occupied valence bands; no smearing)",
+                     **({"curve_smearing_Ha": dict(curve_smearing_Ha)} if curve_smearing_Ha else {}),
                      **({"curve_occupations": {d: f"Fermi–Dirac smearing, σ = {v:g} Ha (the Mermin free energy and "
                                                   "its analytic stress)" for d, v in curve_smearing_Ha.items()}}
                         if curve_smearing_Ha else {}),
@@ -695,7 +703,7 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
     def save(part):
         rec["done"].append(part)
         rec["left"] = [p for p in rec["left"] if p != part]
-        meshes = sorted(made.items())
+        meshes = sorted((key, r) for key, r in made.items() if r.used)  # those a part has used
         rec["cost"] = {**_cost(*made.values(), *extra), "wall_s_this_run": time.perf_counter() - t0,
                        **{f"k{n}": _cost(r) for (n, sig), r in meshes if not sig},
                        **({"validation_k3": _cost(*extra)} if extra else {}),

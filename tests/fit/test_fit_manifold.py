@@ -137,10 +137,16 @@ def test_nonlinear_entries_join_the_heldout_error_with_their_gradient():
     assert with_nl.polytype_score(calc) == pytest.approx(np.sqrt(h0), rel=1e-12)
     for name, idx in (("lam2", 8), ("n", 6), ("costheta0", 5)):
         x = getattr(PAPER_TABLE2, name)
-        d = 3e-4 * max(abs(x), 0.1)  # the curves' O(d²) at 1e-3 is 2.4e-4 of lam2's; the round-off (~4e-7 GPa) allows 3e-4
-        hp = with_nl.evaluate(dataclasses.replace(PAPER_TABLE2, **{name: x + d}), state_nl)[0]
-        hm = with_nl.evaluate(dataclasses.replace(PAPER_TABLE2, **{name: x - d}), state_nl)[0]
-        assert g[idx] == pytest.approx((hp - hm) / (2 * d), rel=1e-4), name
+        # Richardson of the central differences at d and 2d (O(d⁴)): with the [111] curve the plain O(d²) one is off
+        # by 4.6e-4 of lam2's at d = 3e-4 and 5.2e-3 at 1e-3 (measured); the round-off (~4e-7 GPa) allows 1e-4
+        d = 1e-4 * max(abs(x), 0.1)
+
+        def central(step):
+            hp = with_nl.evaluate(dataclasses.replace(PAPER_TABLE2, **{name: x + step}), state_nl)[0]
+            hm = with_nl.evaluate(dataclasses.replace(PAPER_TABLE2, **{name: x - step}), state_nl)[0]
+            return (hp - hm) / (2 * step)
+
+        assert g[idx] == pytest.approx((4 * central(d) - central(2 * d)) / 3, rel=1e-4), name
         assert abs(g[idx] - g0[idx] * n_poly / n_all) > 1e-3 * abs(g[idx])  # the nonlinear part is not nil
 
 

@@ -1,5 +1,9 @@
 """The report's trade-off section (msdem/report/fit_transfer.py) from a fit.json-like dict."""
 
+import json
+
+import numpy as np
+
 from msdem.report.fit_transfer import KEYS, fit_transfer_section
 
 
@@ -58,7 +62,12 @@ def test_nonlinear_table_against_experiment(tmp_path):
     assert "| experiment | -825 | -451 | -64 | 12 | -310 | -64 | 4.20 | 1.98 |" in text
     assert ("| cand00 | -825 | -451 | -64 | 12 | -310 | -64 | 4.20 | 1.98 | 0 | 0.500 | 1.000 | 1.200 | agrees in sign |"
             in text)
-    assert "[100] at ε = -7.5, -5.0, -2.5, +2.5, +5.0, +7.5 %, scale 0.60 GPa" in text  # the record's curve points
+    rec = json.loads(open("config/reference/silicon_nonlinear_pyscf.json").read())
+    for d in ("100", "111"):  # the record's curve points within ±8 %, each scale hypot(0.32, its largest k change)
+        if f"uniaxial_{d}" in rec:
+            dk = {**rec[f"uniaxial_{d}"]["k_change_GPa"], **rec[f"uniaxial_{d}"].get("k_change_fine_GPa", {})}
+            scale = np.hypot(0.32, max(abs(v) for e, v in dk.items() if abs(float(e)) <= 0.08))
+            assert f"[{d}] at ε = -7.5, -5.0, -2.5, +2.5, +5.0, +7.5 %, scale {scale:.2f} GPa" in text
     row = next(line for line in text.splitlines() if line.startswith("| before | -280 |"))
     # the reference names the PySCF record (dft_record): C123 = +366 is against both (DFT −56, experiment −64)
     assert row.endswith("| 0.312 | 0.900 | beta_100 = -1.32 <= 0; C123 = 366 GPa contradicts both DFT and "

@@ -483,10 +483,12 @@ def test_committed_record_replays_from_its_points_at_the_default_settings(tmp_pa
               bulk_guess_GPa=st["bulk_guess_GPa"], p_tol_GPa=st["p_tol_GPa"], strains=st["strains"],
               parts=("toec", "eos", "100", "111", "110"), check_strains=st["check_strains"], k_tol_GPa=st["k_tol_GPa"],
               k_tol_B_prime=st["k_tol_B_prime"], k_tol_curve_GPa=st["k_tol_curve_GPa"],
-              fine_n_k=st.get("kmesh_fine", [None])[0])
+              fine_n_k=st.get("kmesh_fine", [None])[0], toec_n_k=st.get("toec_kmesh", [None])[0],
+              toec_fine_n_k=st.get("toec_kmesh_fine", [None])[0], curve_smearing_Ha=st.get("curve_smearing_Ha"))
     out = tmp_path / "replay.json"
     try:
-        nd.nonlinear_references(SETTING, tmp_path, out, runner=lambda s, k, c, g: nd.RecordReplay(rec, k), **kw)
+        nd.nonlinear_references(SETTING, tmp_path, out, runner=lambda s, k, c, g: nd.RecordReplay(
+            rec, k, s.get("smearing_Ha", 0.0)), **kw)
     except KeyError:
         pass  # the first point of a part the record has not reached
     again = json.loads(out.read_text())
@@ -501,8 +503,15 @@ def test_committed_record_replays_from_its_points_at_the_default_settings(tmp_pa
     if deciding in rec.get("toec", {}):
         assert rec["k_ok_toec"] == all(abs(v) <= st["k_tol_GPa"] for v in rec["toec"][deciding].values())
     assert rec["k_converged"] == all(v for k, v in rec.items() if k.startswith("k_ok_"))
-    tr = rec.get("stress_validation", {}).get("time_reversal_vs_full_mesh", {})
-    assert rec["cost"]["scf_used"] == sum(len(p) for p in rec["points"].values()) + len(tr.get("points", {}))
+    sv = rec.get("stress_validation", {})
+    validations = [sv.get("time_reversal_vs_full_mesh", {}).get("points", {}),
+                   *(pts for check in sv.get("smearing", {}).values() for pts in check["points"].values())]
+    assert rec["cost"]["scf_used"] == sum(len(p) for p in [*rec["points"].values(), *validations])
+    for sig, check in sv.get("smearing", {}).items():  # each width's check, replayed from its own points
+        again_check = nd.validate_smearing(nd.RecordReplay(rec, check["kmesh"][0]),
+                                           nd.RecordReplay(rec, check["kmesh"][0], float(sig)),
+                                           rec["reference"]["a0_A"], tol_GPa=check["tol_GPa"])
+        assert json.dumps(again_check, sort_keys=True) == json.dumps(check, sort_keys=True)
     assert abs(rec["reference"]["pressure_GPa"]) <= st["p_tol_GPa"]
 
 
@@ -516,7 +525,12 @@ def test_the_committed_scf_cache_holds_the_records_own_points():
 
     rec = json.loads(open("config/reference/silicon_nonlinear_pyscf.json").read())
     val = rec["stress_validation"]["time_reversal_vs_full_mesh"]
-    meshes = {**rec["points"], f"k{val['kmesh'][0]}": val["points"]}
+    meshes = {**rec["points"]}
+    meshes.setdefault(f"k{val['kmesh'][0]}", {}).update(val["points"])
+    for sig, check in rec["stress_validation"].get("smearing", {}).items():  # the smearing's 3³ check, both settings
+        n = check["kmesh"][0]
+        meshes.setdefault(f"k{n}", {}).update(check["points"]["insulating"])
+        meshes.setdefault(f"k{n}_smeared_{float(sig):g}_Ha", {}).update(check["points"]["smeared"])
     files = {}
     for path in sorted(Path("config/reference/pyscf_cache").glob("nonlinear_k*.json")):
         data = json.loads(path.read_text())
@@ -525,11 +539,12 @@ def test_the_committed_scf_cache_holds_the_records_own_points():
         assert head["ke_cutoff_Ha"] == rec["settings"]["ke_cutoff_Ha"] and head["conv_tol"] == rec["settings"]["conv_tol_Ha"]
         digest = hashlib.sha256(json.dumps(head, sort_keys=True).encode()).hexdigest()[:10]
         assert path.name == f"nonlinear_k{head['kmesh'][0]}_{digest}.json"
+        name = f"k{head['kmesh'][0]}"
         if "occupations" in head:  # a smeared setting's own file (curve_smearing_Ha), beside the insulating one
             assert head["occupations"]["smearing"] == "fermi" and head["occupations"]["sigma_Ha"] > 0
-            continue
-        assert f"k{head['kmesh'][0]}" not in files, path  # one insulating file per mesh
-        files[f"k{head['kmesh'][0]}"] = data["entries"]
+            name += f"_smeared_{head['occupations']['sigma_Ha']:g}_Ha"
+        assert name not in files, path  # one file per mesh and setting
+        files[name] = data["entries"]
     assert set(meshes) <= set(files)
     for mesh, points in meshes.items():
         for key, e in points.items():
