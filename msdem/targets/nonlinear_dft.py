@@ -380,14 +380,24 @@ def third_order_constants(point, a_A: float, *, steps, shift_A: float) -> dict:
     return {"values": values, "step_change": change, **common}
 
 
-def uniaxial_curve(point, a_A: float, direction: str, strains, *, gamma_A: float, shift_A: float) -> dict:
+def shift_line(direction: str):
+    """The unit line the sublattice shift may take under uniaxial strain along `direction` (site symmetry): along
+    [111] for [111], along z for [110]; None for [100] (no shift)."""
+    n = np.asarray(DIRECTIONS[direction], float)
+    return {"100": None, "111": n / np.linalg.norm(n), "110": np.array([0.0, 0.0, 1.0])}[direction]
+
+
+def uniaxial_curve(point, a_A: float, direction: str, strains, *, gamma_A: float, shift_A: float,
+                   centres_A: dict | None = None) -> dict:
     """σ_nn(ε) (GPa) under F = I + ε n⊗n along `direction` ("100", "110", "111"); the sublattice shift
     relaxed where the strain has shear components in the cube frame: along n for [111] and along z
     for [110] (site symmetry), by a parabola through three energies centred on the first-order
-    prediction u = Γ (η4, η5, η6), the stresses interpolated to its minimum."""
+    prediction u = Γ (η4, η5, η6) (or the extrapolation of the side's relaxed shifts; `centres_A` {ε: shift
+    along the line, Å}: these centres instead, e.g. another mesh's relaxed shifts), the stresses interpolated to
+    its minimum."""
     n = np.asarray(DIRECTIONS[direction], float)
     n = n / np.linalg.norm(n)
-    line = {"100": None, "111": n, "110": np.array([0.0, 0.0, 1.0])}[direction]
+    line = shift_line(direction)
     out = {"strain": [], "sigma_nn_GPa": [], "sigma_cauchy_GPa": [], "u_A": [], "n_points": []}
     done: dict = {0.0: 0.0}  # ε -> relaxed shift along the line (the unstrained crystal: 0)
     # from small |ε| outwards, one side after the other: each prediction from its side's last two, and each
@@ -403,7 +413,9 @@ def uniaxial_curve(point, a_A: float, direction: str, strains, *, gamma_A: float
         eta = 0.5 * (f.T @ f - np.eye(3))
         t_lin = float(gamma_A * 2.0 * np.array([eta[1, 2], eta[0, 2], eta[0, 1]]) @ line)
         side = sorted((e for e in done if e * eps > 0), key=abs)[-2:]
-        if len(side) == 2:  # linear extrapolation of t(ε) from the side's last two relaxed strains
+        if centres_A and eps in centres_A:
+            centre = float(centres_A[eps])
+        elif len(side) == 2:  # linear extrapolation of t(ε) from the side's last two relaxed strains
             (e1, e2), (t1, t2) = side, (done[side[0]], done[side[1]])
             centre = t2 + (t2 - t1) / (e2 - e1) * (eps - e2)
         else:
@@ -867,7 +879,11 @@ def _curve_parts(rec, curve_runners, gamma_at, a_star, n_k, parts, strains, chec
     for d in todo if fine is not None else ():
         fine = curve_runners(d)[2]
         c_main = rec[f"uniaxial_{d}"]["main"]
-        c_fine = uniaxial_curve(fine, a_star, d, check_strains[d], gamma_A=gam(d, fine.n_k), shift_A=shift_A)
+        line = shift_line(d)
+        centres = ({e: float(np.dot(u, line)) for e, u in zip(c_main["strain"], c_main["u_A"])}
+                   if line is not None else None)  # the main mesh's relaxed shifts: the finer mesh's differ little
+        c_fine = uniaxial_curve(fine, a_star, d, check_strains[d], gamma_A=gam(d, fine.n_k), shift_A=shift_A,
+                                centres_A=centres)
         dkf = change(dict(zip(c_main["strain"], c_main["sigma_nn_GPa"])), c_fine, -1.0)  # the fine mesh minus the main
         rec[f"uniaxial_{d}"].update(fine=c_fine, k_change_fine_GPa=dkf,
                                     k_check_is=(f"the {fine.n_k}³ mesh against the {n_k}³ at the check strains "

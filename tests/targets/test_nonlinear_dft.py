@@ -259,6 +259,24 @@ def test_the_constants_can_have_their_own_meshes(tmp_path):
         _run(tmp_path, 0.0, toec_n_k=8, **kw)
 
 
+def test_the_finer_meshs_relaxed_curve_starts_from_the_main_meshs_shifts(tmp_path):
+    """On the finer mesh each [111] check strain's parabola is centred on the main mesh's relaxed shift (three SCFs,
+    no recentring), where the mesh's own extrapolation would start elsewhere."""
+    made = {}
+
+    def runner(setting, n_k, cache_dir, conv_tol_grad):
+        made[n_k] = TersoffPoint(n_k=n_k, k_error=300.0)
+        return made[n_k]
+
+    rec = _run(tmp_path, 300.0, parts=("toec", "111"), fine_n_k=8, runner=runner,
+               strains={"111": [-0.1, -0.05, 0.05, 0.1]}, check_strains={"111": [-0.1, 0.1]})
+    main, fine = rec["uniaxial_111"]["main"], rec["uniaxial_111"]["fine"]
+    assert fine["n_points"] == [3, 3]
+    for e in (-0.1, 0.1):
+        t_main = float(np.dot(main["u_A"][main["strain"].index(e)], np.ones(3) / np.sqrt(3.0)))
+        assert f"uniaxial 111 eps={e:+.4f} t={t_main:+.5f}" in made[8].labels
+
+
 def test_the_finer_mesh_decides_the_curves_k_check(tmp_path):
     """With kmesh_fine = 8 the [100] curve is also computed on the 8-mesh at its check strains: the model's
     error k_error·(tr η)²/n² changes σ_xx at +5 % by k_error·(tr η)²·(1/36 − 1/16) from 6 to 4 (−0.365 GPa at
