@@ -417,6 +417,8 @@ def table_dft_nonlinear(src: dict) -> str:
         chk = dict(zip(c["check"]["strain"], c["check"]["sigma_nn_GPa"]))
         rows = header("ε", *(f"{x:+.3f}" for x in c["main"]["strain"]))
         rows.append(f"| σ_nn {n}³ (GPa) | " + " | ".join(f"{v:.3f}" for v in c["main"]["sigma_nn_GPa"]) + " |")
+        if "entropy_kB" in c["main"]:  # smeared occupations: where S jumps by orders of magnitude the gap has closed
+            rows.append(f"| S {n}³ (k_B per cell) | " + " | ".join(f"{v:.1e}" for v in c["main"]["entropy_kB"]) + " |")
         rows.append(f"| σ_nn {n - 2}³ (GPa) | " + " | ".join(f"{chk[x]:.3f}" if x in chk else "–"
                                                           for x in c["main"]["strain"]) + " |")
         if "fine" in c:

@@ -171,7 +171,8 @@ class StressRunner:
             self.scf_s += float(rec["wall_s"])
             self.cpu_s += float(rec["cpu_s"])
         self.used[key] = {"label": label, "wall_s": float(rec["wall_s"]), "cpu_s": float(rec["cpu_s"])}
-        return {"energy_eV": rec["energy_eV"], "stress_GPa": np.asarray(rec["stress_GPa"]), "key": key}
+        return {"energy_eV": rec["energy_eV"], "stress_GPa": np.asarray(rec["stress_GPa"]), "key": key,
+                **({"entropy": rec["entropy"]} if "entropy" in rec else {})}
 
     def _scf(self, cell_A, pos_A, label, *, full_mesh: bool = False) -> dict:
         """One SCF and its stress: on the time-reversal IBZ with `tr_reduced_stress`, or (full_mesh) on the whole
@@ -390,7 +391,9 @@ def shift_line(direction: str):
 def uniaxial_curve(point, a_A: float, direction: str, strains, *, gamma_A: float, shift_A: float,
                    centres_A: dict | None = None) -> dict:
     """σ_nn(ε) (GPa) under F = I + ε n⊗n along `direction` ("100", "110", "111"); the sublattice shift
-    relaxed where the strain has shear components in the cube frame: along n for [111] and along z
+    relaxed where the strain has shear components in the cube frame (with smeared occupations also the
+    occupations' entropy S, k_B per cell, `entropy_kB`: where the gap has closed it rises by orders of magnitude
+    over the tail's): along n for [111] and along z
     for [110] (site symmetry), by a parabola through three energies centred on the first-order
     prediction u = Γ (η4, η5, η6) (or the extrapolation of the side's relaxed shifts; `centres_A` {ε: shift
     along the line, Å}: these centres instead, e.g. another mesh's relaxed shifts), the stresses interpolated to
@@ -408,7 +411,7 @@ def uniaxial_curve(point, a_A: float, direction: str, strains, *, gamma_A: float
         f = np.eye(3) + eps * np.outer(n, n)
         if line is None:
             r = point(a_A, f, np.zeros(3), f"uniaxial {direction} eps={eps:+.4f}")
-            rows[eps] = (np.asarray(r["stress_GPa"]), np.zeros(3), 1)
+            rows[eps] = (np.asarray(r["stress_GPa"]), np.zeros(3), 1, r.get("entropy"))
             continue
         eta = 0.5 * (f.T @ f - np.eye(3))
         t_lin = float(gamma_A * 2.0 * np.array([eta[1, 2], eta[0, 2], eta[0, 1]]) @ line)
@@ -438,12 +441,17 @@ def uniaxial_curve(point, a_A: float, direction: str, strains, *, gamma_A: float
                 c = np.polynomial.polynomial.polyfit(ts - centre, [r["stress_GPa"][i][j] for r in rs], 2)
                 sig[i, j] = c[0] + c[1] * x + c[2] * x * x
         done[eps] = t_star
-        rows[eps] = (sig, t_star * line, 3 * (attempt + 1))
+        ent = [r.get("entropy") for r in rs]  # the occupations' entropy, the same interpolation (None: insulating)
+        s_star = (None if None in ent else
+                  float(np.polyval(np.polyfit(ts - centre, ent, 2), x)))
+        rows[eps] = (sig, t_star * line, 3 * (attempt + 1), s_star)
     ops = _axis_symmetry(n)
     out["symmetry_spread_GPa"] = []
     for eps in strains:
-        sig, u, npts = rows[eps]
+        sig, u, npts, ent = rows[eps]
         out["strain"].append(float(eps))
+        if ent is not None:  # smeared occupations: S (k_B per cell) well above σ's tail where the gap has closed
+            out.setdefault("entropy_kB", []).append(ent)
         out["sigma_nn_GPa"].append(float(n @ sig @ n))
         out["sigma_cauchy_GPa"].append(sig.tolist())
         out["u_A"].append(np.asarray(u).tolist())
@@ -554,7 +562,7 @@ def validate_smearing(insulating, smeared, a_A: float, *, tol_GPa: float, gapped
 
 def _point(entry: dict) -> dict:
     """What the record keeps of one cached SCF: enough to replay the workflow (its energy and stress) and its cost."""
-    return {k: entry[k] for k in ("label", "energy_eV", "stress_GPa", "cycles", "wall_s", "cpu_s") if k in entry}
+    return {k: entry[k] for k in ("label", "energy_eV", "stress_GPa", "entropy", "cycles", "wall_s", "cpu_s") if k in entry}
 
 
 class RecordReplay:
@@ -591,7 +599,8 @@ class RecordReplay:
             raise KeyError(f"record has no point {label} ({key}) on k{self.n_k}")
         e = self.entries[key]
         self.used[key] = {"label": e.get("label", label), "wall_s": e["wall_s"], "cpu_s": e["cpu_s"]}
-        return {"energy_eV": e["energy_eV"], "stress_GPa": np.asarray(e["stress_GPa"]), "key": key}
+        return {"energy_eV": e["energy_eV"], "stress_GPa": np.asarray(e["stress_GPa"]), "key": key,
+                **({"entropy": e["entropy"]} if "entropy" in e else {})}
 
     def full_mesh(self, a_A, f, label):
         key = f"validate-full-mesh/{geometry_key(*strained_geometry(a_A, f))}"
@@ -599,7 +608,8 @@ class RecordReplay:
             raise KeyError(f"record has no full-mesh point {label} ({key}) on k{self.n_k}")
         e = self.entries[key]
         self.used[key] = {"label": e.get("label", label), "wall_s": e["wall_s"], "cpu_s": e["cpu_s"]}
-        return {"energy_eV": e["energy_eV"], "stress_GPa": np.asarray(e["stress_GPa"]), "key": key}
+        return {"energy_eV": e["energy_eV"], "stress_GPa": np.asarray(e["stress_GPa"]), "key": key,
+                **({"entropy": e["entropy"]} if "entropy" in e else {})}
 
 
 def _k_change(main: dict, check: dict, keys) -> dict:
