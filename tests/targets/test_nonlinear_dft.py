@@ -277,6 +277,24 @@ def test_the_finer_meshs_relaxed_curve_starts_from_the_main_meshs_shifts(tmp_pat
         assert f"uniaxial 111 eps={e:+.4f} t={t_main:+.5f}" in made[8].labels
 
 
+def test_a_smeared_curve_records_the_occupations_entropy_at_its_relaxed_points():
+    """A point function that returns the occupations' entropy (a smeared StressRunner): the curve keeps S at each
+    strain, interpolated to the relaxed shift as the stress is (exact for S quadratic in the shift); an
+    insulating one (no entropy) records none."""
+    class Smeared(TersoffPoint):
+        def __call__(self, a_A, f, u_A, label):
+            t = float(np.dot(u_A, np.ones(3) / np.sqrt(3.0)))
+            return {**super().__call__(a_A, f, u_A, label), "entropy": 1e-3 + 2.0 * t * t}
+
+    point = Smeared()
+    toec = nd.third_order_constants(point, point.a0, steps=[0.01, 0.02], shift_A=0.02)
+    c = nd.uniaxial_curve(point, point.a0, "111", [-0.05, 0.05], gamma_A=toec["gamma_A"], shift_A=0.02)
+    t = [float(np.dot(u, np.ones(3) / np.sqrt(3.0))) for u in c["u_A"]]
+    assert c["entropy_kB"] == pytest.approx([1e-3 + 2.0 * x * x for x in t], rel=1e-9)
+    assert "entropy_kB" not in nd.uniaxial_curve(TersoffPoint(), point.a0, "111", [0.05], gamma_A=toec["gamma_A"],
+                                                shift_A=0.02)
+
+
 def test_the_finer_mesh_decides_the_curves_k_check(tmp_path):
     """With kmesh_fine = 8 the [100] curve is also computed on the 8-mesh at its check strains: the model's
     error k_error·(tr η)²/n² changes σ_xx at +5 % by k_error·(tr η)²·(1/36 − 1/16) from 6 to 4 (−0.365 GPa at
