@@ -125,6 +125,7 @@ def _cmd_nonlinear(args) -> int:
     import functools
     import json
     import os
+    import time
 
     from msdem.config import load_config, load_yaml
     from msdem.targets.nonlinear_dft import CacheMiss, StressRunner
@@ -136,10 +137,12 @@ def _cmd_nonlinear(args) -> int:
         raise InputError(f"{args.config}: targets.pyscf.ecut: the strained cells need a plane-wave cutoff (not a fixed mesh)")
     exp = load_yaml(args.experiment) if args.experiment else None
     runner = functools.partial(StressRunner, cache_only=True) if args.cache_only else None
+    t0 = time.time()
     try:
         res = _nonlinear(args, config, primary, exp, runner)
-    except CacheMiss as miss:
-        done = json.loads(open(args.output).read())["done"] if os.path.exists(args.output) else []
+    except CacheMiss as miss:  # what this run wrote (an older file of the name is not this run's record)
+        fresh = os.path.exists(args.output) and os.path.getmtime(args.output) >= t0
+        done = json.loads(open(args.output).read())["done"] if fresh else []
         print(f"nonlinear-references --cache-only: stopped at the first point the cache lacks, {miss}; "
               f"{args.output} holds {done or 'nothing'}")
         return 0

@@ -5,6 +5,7 @@ record (config/reference/silicon_nonlinear_pyscf.json). The SCFs themselves are 
 `msdem nonlinear-references`."""
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -587,3 +588,19 @@ def test_the_committed_scf_cache_holds_the_records_own_points():
             c = files[mesh][key]
             assert (c["energy_eV"], c["stress_GPa"], c["wall_s"], c["cpu_s"]) == (
                 e["energy_eV"], e["stress_GPa"], e["wall_s"], e["cpu_s"]), (mesh, key)
+
+
+def test_the_command_line_cache_only_run_names_the_first_missing_point(tmp_path, capsys):
+    """`msdem nonlinear-references --cache-only` on an empty cache runs no SCF: exit 0, one line naming the first
+    point (the reference on the main mesh) and the cache file, and no record claimed (an older file of the output's
+    name is not this run's)."""
+    from msdem.cli import main
+
+    out = tmp_path / "r.json"
+    out.write_text(json.dumps({"done": ["reference", "toec"]}))  # stale: older than the run
+    os.utime(out, (1.0, 1.0))
+    rc = main(["nonlinear-references", "--config", "config/dft.yaml", "--cache", str(tmp_path / "cache"),
+               "--output", str(out), "--cache-only"])
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert rc == 0 and "stopped at the first point the cache lacks, k6 reference" in line
+    assert "nonlinear_k6_" in line and line.endswith("holds nothing")
