@@ -484,4 +484,28 @@ def fact_polytype_core_hours(src: dict) -> str:
     return f"{src['polytypes']['scf_used_s'] / 3600:.1f}"
 
 
-FACTS = {"polytype_core_hours": fact_polytype_core_hours}
+def fact_dft_toec_k_check(src: dict) -> str:
+    """The state of the PySCF record's k-check of its third-order constants, in words: the deciding change
+    (the finer mesh against the constants' own where the record has it, else the constants' mesh against its
+    check mesh, an upper estimate), the constants beyond the tolerance, and the finer mesh's check where it is
+    still to come."""
+    r = src["dft_nonlinear"]
+    st, toec = r["settings"], r["toec"]
+    tn = st.get("toec_kmesh", st["kmesh"])[0]
+    tf = st.get("toec_kmesh_fine", st.get("kmesh_fine", [None]))[0]
+    tol = st["k_tol_GPa"]
+    fine = "k_change_fine_GPa" in toec
+    dk = toec["k_change_fine_GPa" if fine else "k_change_GPa"]
+    against = f"from {tn}³ to {tf}³" if fine else f"from {tn - 2}³ to {tn}³"
+    bad = {k: v for k, v in dk.items() if abs(v) > tol}
+    worst = max(dk, key=lambda k: abs(dk[k]))
+    words = (f"its constants come from the {tn}³ mesh; {against} " +
+             (", ".join(f"{k} moves by {fmt_value(v, '+.1f')} GPa" for k, v in bad.items()) + f" (tolerance {tol:g}; the other "
+              "constants pass)" if bad else f"every constant moves by at most {abs(dk[worst]):.1f} GPa ({worst}; "
+              f"tolerance {tol:g}): the k-check passes"))
+    if not fine and tf:
+        words += f"; the {tf}³ check, which decides, is not yet computed"
+    return words
+
+
+FACTS = {"polytype_core_hours": fact_polytype_core_hours, "dft_toec_k_check": fact_dft_toec_k_check}

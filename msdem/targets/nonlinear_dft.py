@@ -646,7 +646,9 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
     the reference, the constants, the equation of state and the other curves keep the insulating setting.
     `toec_n_k` (None: n): the constants' own mesh, with its check mesh toec_n_k − 2 and its finer mesh
     `toec_fine_n_k` (None: fine_n_k), for a quantity whose k error is slower than the curves' (C111); the
-    reference a*, the equation of state and the curves stay on n."""
+    reference a*, the equation of state and the curves stay on n. The parts run in the order of `left`, the
+    costliest SCFs (the finer meshes' checks, the constants' last) at the end, so that a record stopped there has
+    every value in place and names the checks it lacks."""
     runner = runner or StressRunner
     curve_smearing_Ha = {str(d): float(v) for d, v in (curve_smearing_Ha or {}).items() if v}
     bad = sorted(set(curve_smearing_Ha) - {"100", "111", "110"})
@@ -702,12 +704,12 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
         "units": {"constants": "GPa (Brugger, Lagrangian strain)", "stress": "GPa, Cauchy unless named S",
                   "lengths": "Å", "energies": "eV"},
         "temperature": "static lattice (0 K, no zero-point motion)",
-        "done": [], "left": ["reference", *(("toec_h2", "stress_energy_check", "toec_k_check", "toec", "stress_validation",
-                                              *(("toec_k_check_fine",) if tkf else ())) if "toec" in parts
-                                            else ()), *(("eos",) if "eos" in parts else ()),
+        "done": [], "left": ["reference", *(("toec_h2", "stress_energy_check", "toec_k_check", "toec", "stress_validation")
+                                            if "toec" in parts else ()), *(("eos",) if "eos" in parts else ()),
                               *(("smearing_validation",) if any(d in parts for d in curve_smearing_Ha) else ()),
                               *(f"uniaxial_{d}" for d in ("100", "111", "110") if d in parts),
-                              *(f"uniaxial_{d}_k_check_fine" for d in ("100", "111", "110") if d in parts and fine_n_k)],
+                              *(f"uniaxial_{d}_k_check_fine" for d in ("100", "111", "110") if d in parts and fine_n_k),
+                              *(("toec_k_check_fine",) if "toec" in parts and tkf else ())],
     }
     if experiment is not None:
         rec["experiment"] = {"source": experiment["source"], "temperature_K": experiment.get("temperature_K"),
@@ -807,9 +809,6 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
             rec["stress_validation"]["time_reversal_vs_full_mesh"] = validate_time_reversal(
                 extra[-1], a_star, strain=steps[1])
         save("stress_validation")
-        if tkf:
-            toec[tkf] = third_order_constants(at(tkf), a_star, steps=[steps[1]], shift_A=shift_A)
-            toec_record("toec_k_check_fine")
     if "eos" in parts:
         _eos_part(rec, main, check, a_star, n_k, n_volumes, max_volume_strain, k_tol_B_prime, save)
     if curve_smearing_Ha and any(d in parts for d in curve_smearing_Ha):  # each width checked on 3³ first (6 SCFs)
@@ -827,6 +826,9 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
         save("smearing_validation")
     _curve_parts(rec, curve_runners, gamma_at, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa,
                  save)
+    if "toec" in parts and tkf:  # the costliest SCFs last: a record can stop before them with every part in place
+        toec[tkf] = third_order_constants(at(tkf), a_star, steps=[steps[1]], shift_A=shift_A)
+        toec_record("toec_k_check_fine")
     return rec
 
 

@@ -205,3 +205,22 @@ def test_halo_scaling_table_quotes_the_record():
                                                      "projection": {"assumed_network": [proj]}}})
     assert "| halo | 1234 |" in text and "| allreduce | 98765 |" in text
     assert "| 1.23 % | 45.6 % |" in text and "GPU per-element time: not measured" in text
+
+
+def test_the_dft_toec_k_check_fact_names_the_deciding_mesh_and_what_fails():
+    """The README's words on the PySCF constants' k-check follow the record: before the finer mesh, the coarser
+    change and the finer check named as still to come; with it, the finer change decides, passing or not."""
+    from msdem.report.doc_tables import fact_dft_toec_k_check
+
+    st = {"kmesh": [6] * 3, "kmesh_fine": [8] * 3, "toec_kmesh": [8] * 3, "toec_kmesh_fine": [10] * 3, "k_tol_GPa": 10.0}
+    coarse = {"C111": -17.7, "C112": 3.0}
+    words = fact_dft_toec_k_check({"dft_nonlinear": {"settings": st, "toec": {"k_change_GPa": coarse}}})
+    assert "from 6³ to 8³ C111 moves by −17.7 GPa" in words and "C112" not in words
+    assert words.endswith("the 10³ check, which decides, is not yet computed")
+    passing = {"toec": {"k_change_GPa": coarse, "k_change_fine_GPa": {"C111": -7.6, "C112": 1.0}}}
+    words = fact_dft_toec_k_check({"dft_nonlinear": {"settings": st, **passing}})
+    assert "from 8³ to 10³ every constant moves by at most 7.6 GPa (C111" in words and "passes" in words
+    assert "not yet computed" not in words
+    failing = {"toec": {"k_change_GPa": coarse, "k_change_fine_GPa": {"C111": -10.5, "C112": 1.0}}}
+    words = fact_dft_toec_k_check({"dft_nonlinear": {"settings": st, **failing}})
+    assert "from 8³ to 10³ C111 moves by −10.5 GPa" in words and "passes" not in words.split("(")[0]

@@ -69,9 +69,10 @@ def test_nonlinear_table_against_experiment(tmp_path):
             scale = np.hypot(0.32, max(abs(v) for e, v in dk.items() if abs(float(e)) <= 0.08))
             assert f"[{d}] at ε = -7.5, -5.0, -2.5, +2.5, +5.0, +7.5 %, scale {scale:.2f} GPa" in text
     row = next(line for line in text.splitlines() if line.startswith("| before | -280 |"))
-    # the reference names the PySCF record (dft_record): C123 = +366 is against both (DFT −56, experiment −64)
+    # the reference names the PySCF record (dft_record): C123 = +366 is against both (the record's, experiment −64)
+    c123 = rec["toec"]["values_GPa"]["C123"]
     assert row.endswith("| 0.312 | 0.900 | beta_100 = -1.32 <= 0; C123 = 366 GPa contradicts both DFT and "
-                        "experiment in sign (DFT -56, experiment -64 GPa; more than 60 GPa from each) |"), row
+                        f"experiment in sign (DFT {c123:.0f}, experiment -64 GPa; more than 60 GPa from each) |"), row
     assert "| 5.21 | -1.32 | 373 |" in row  # B′, β₁₀₀, RMS deviation from experiment (GPa)
     assert "Third-order elasticity" not in fit_transfer_section({"heldout_comparison": comp}, tmp_path)
 

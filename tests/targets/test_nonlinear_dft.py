@@ -339,7 +339,8 @@ def test_a_smeared_curve_runs_on_its_own_setting_and_the_rest_stays_insulating(t
     assert rec["settings"]["curve_occupations"] == {"111": "Fermi–Dirac smearing, σ = 0.002 Ha (the Mermin free "
                                                             "energy and its analytic stress)"}
     assert rec["cost"]["smeared_0.002_Ha"]["scf_used"] == sum(len(p.used) for _, p in smeared)
-    assert rec["done"][-1] == "uniaxial_111_k_check_fine" and "smearing_validation" in rec["done"]
+    assert rec["done"][-2:] == ["uniaxial_111_k_check_fine", "toec_k_check_fine"]  # the costliest SCFs last
+    assert "smearing_validation" in rec["done"]
     # the model's stress is its energy's derivative and unchanged by "smearing": the validation passes
     sv = rec["stress_validation"]["smearing"]["0.002"]
     assert sv["ok"] and sv["gapped"]["difference_GPa"] == 0.0 and abs(sv["closed"]["difference_GPa"]) < 1e-4  # Richardson: 3e-7
