@@ -26,9 +26,9 @@ nonlinear_references:
   # 8^3 SCF of [100] -10 % did not either; where the gap is open the smearing moved the stress by 8e-5 GPa
   # (measured on 3^3, [100] +2.5 %; a record written with this setting keeps that check)
   curve_smearing_Ha: {"100": 0.00095, "111": 0.00095, "110": 0.00095}
-  # the constants on 8^3, checked against 6^3 and decided by 10^3: on 6^3 C111 moves by -17.7 GPa to 8^3 (the
-  # 10 GPa tolerance; 6^3 against 4^3 was -40.9). Cost from the committed cache: 8 SCFs at 8^3 (about 260 s each
-  # here) and 10 at 10^3 (760-850 s each, the brief's figure for the 2-atom cell); the record is not yet rewritten
+  # the constants on 8^3, checked against 6^3 and decided by 10^3: on 6^3 C111 moved by -17.7 GPa to 8^3 (the
+  # 10 GPa tolerance; 6^3 against 4^3 was -40.9), on 8^3 by -8.5 to 10^3 (every constant within 10: passes).
+  # Measured cost: 8 SCFs at 8^3 (about 230 s each here, 2 threads) and 10 at 10^3 (385-770 s, 455 s typical)
   toec_kmesh: 8
   toec_kmesh_fine: 10
 # the rest as in config/config.yaml

@@ -143,8 +143,8 @@ def _cmd_nonlinear(args) -> int:
     except CacheMiss as miss:  # what this run wrote (an older file of the name is not this run's record)
         fresh = os.path.exists(args.output) and os.path.getmtime(args.output) >= t0
         done = json.loads(open(args.output).read())["done"] if fresh else []
-        print(f"nonlinear-references --cache-only: stopped at the first point the cache lacks, {miss}; "
-              f"{args.output} holds {done or 'nothing'}")
+        print(f"nonlinear-references --cache-only: the first point the cache lacks, {miss}; {args.output} holds "
+              f"{done or 'nothing'} (a finer-mesh check the cache lacks leaves the later ones)")
         return 0
     print(f"nonlinear-references: done {res['done']}, k_converged {res['k_converged']}, "
           f"{res['cost']['scf_used']} SCFs ({res['cost']['scf_computed_this_run']} computed now)")

@@ -118,8 +118,11 @@ def tr_reduced_stress(mf, kpts) -> np.ndarray:
     return 0.5 * (s + s.T)
 
 
-class CacheMiss(LookupError):
-    """A cache-only StressRunner was asked for an SCF its cache lacks."""
+class CacheMiss(KeyError):
+    """A cache-only StressRunner (or a RecordReplay) was asked for an SCF its cache (record) lacks."""
+
+    def __str__(self) -> str:  # the message, not KeyError's quoted repr
+        return str(self.args[0]) if self.args else ""
 
 
 class StressRunner:
@@ -568,7 +571,7 @@ def _point(entry: dict) -> dict:
 class RecordReplay:
     """A point function that serves a record's own points by geometry key (`points` of the record, one mesh and
     occupation setting: insulating, or smeared with width `sigma_Ha`, with the validations' points of that mesh),
-    raising KeyError for a geometry the record lacks: the record reproduces from what it holds."""
+    raising CacheMiss (a KeyError) for a geometry the record lacks: the record reproduces from what it holds."""
 
     def __init__(self, record: dict, n_k: int, sigma_Ha: float = 0.0):
         self.n_k, self.setting, self.conv_tol_grad = int(n_k), None, record["settings"]["conv_tol_grad"]
@@ -596,7 +599,7 @@ class RecordReplay:
     def __call__(self, a_A, f, u_A, label):
         key = geometry_key(*strained_geometry(a_A, f, u_A))
         if key not in self.entries:
-            raise KeyError(f"record has no point {label} ({key}) on k{self.n_k}")
+            raise CacheMiss(f"record has no point {label} ({key}) on k{self.n_k}")
         e = self.entries[key]
         self.used[key] = {"label": e.get("label", label), "wall_s": e["wall_s"], "cpu_s": e["cpu_s"]}
         return {"energy_eV": e["energy_eV"], "stress_GPa": np.asarray(e["stress_GPa"]), "key": key,
@@ -605,7 +608,7 @@ class RecordReplay:
     def full_mesh(self, a_A, f, label):
         key = f"validate-full-mesh/{geometry_key(*strained_geometry(a_A, f))}"
         if key not in self.entries:
-            raise KeyError(f"record has no full-mesh point {label} ({key}) on k{self.n_k}")
+            raise CacheMiss(f"record has no full-mesh point {label} ({key}) on k{self.n_k}")
         e = self.entries[key]
         self.used[key] = {"label": e.get("label", label), "wall_s": e["wall_s"], "cpu_s": e["cpu_s"]}
         return {"energy_eV": e["energy_eV"], "stress_GPa": np.asarray(e["stress_GPa"]), "key": key,
@@ -824,11 +827,27 @@ def nonlinear_references(setting: dict, cache_dir, output, *, n_k: int, conv_tol
                 log.warning("smearing sigma = %g Ha: its stress is off by more than %g GPa (%s)", sigma,
                             k_tol_curve_GPa / 4.0, {k: sv[k]["difference_GPa"] for k in ("gapped", "closed")})
         save("smearing_validation")
+    missed: list = []  # the first CacheMiss of a finer-mesh check (cache-only runs)
+
+    def check_part(run) -> None:
+        """One finer-mesh check: it feeds no other part, so one the cache lacks (CacheMiss) leaves the later
+        ones to run; the first miss is raised once every part has run and the record is written."""
+        try:
+            run()
+        except CacheMiss as miss:
+            missed.append(miss)
+
     _curve_parts(rec, curve_runners, gamma_at, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa,
-                 save)
-    if "toec" in parts and tkf:  # the costliest SCFs last: a record can stop before them with every part in place
+                 save, check_part)
+
+    def toec_fine():
         toec[tkf] = third_order_constants(at(tkf), a_star, steps=[steps[1]], shift_A=shift_A)
         toec_record("toec_k_check_fine")
+
+    if "toec" in parts and tkf:  # the costliest SCFs last: a record can stop before them with every part in place
+        check_part(toec_fine)
+    if missed:
+        raise missed[0]
     return rec
 
 
@@ -849,13 +868,14 @@ def _eos_part(rec, main, check, a_star, n_k, n_volumes, max_volume_strain, k_tol
 
 
 def _curve_parts(rec, curve_runners, gamma_at, a_star, n_k, parts, strains, check_strains, shift_A, k_tol_curve_GPa,
-                 save) -> None:
+                 save, check_part=lambda run: run()) -> None:
     """The uniaxial curves of `parts` on both meshes and their k changes; with the finer mesh (as for the
     constants) also its stresses at the check strains, whose change from the main mesh then decides the
     curve's k-check (the error of the record's own mesh). Every curve's two meshes come before any curve's
     finer mesh (the costliest SCFs: a record can stop there with its curves in place, `left` naming the rest).
     `curve_runners(d)`: the (main, check, fine or None) point functions of direction d; `gamma_at(n)`: Γ of the
-    insulating n-mesh (the relaxed curves' first prediction of the sublattice shift)."""
+    insulating n-mesh (the relaxed curves' first prediction of the sublattice shift); `check_part(run)` runs each
+    finer-mesh check (`nonlinear_references`: one the cache lacks leaves the others)."""
     todo = [d for d in ("100", "111", "110") if d in parts]
     for d in todo:
         if d != "100" and "toec" not in parts:
@@ -888,7 +908,8 @@ def _curve_parts(rec, curve_runners, gamma_at, a_star, n_k, parts, strains, chec
                         "(an SCF converged to a broken-symmetry state): those strains are not scored", d,
                         SYMMETRY_TOL_GPA, rec[f"uniaxial_{d}"]["asymmetric_strains"])
         save(f"uniaxial_{d}")
-    for d in todo if fine is not None else ():
+
+    def fine_check(d):
         fine = curve_runners(d)[2]
         c_main = rec[f"uniaxial_{d}"]["main"]
         line = shift_line(d)
@@ -902,3 +923,6 @@ def _curve_parts(rec, curve_runners, gamma_at, a_star, n_k, parts, strains, chec
                                                 f"(k_change_GPa: {n_k}³ against {n_k - 2}³, the coarser mesh's error)"))
         rec[f"k_ok_uniaxial_{d}"] = bool(all(abs(v) <= k_tol_curve_GPa for v in dkf.values()))
         save(f"uniaxial_{d}_k_check_fine")
+
+    for d in todo if fine is not None else ():
+        check_part(lambda d=d: fine_check(d))

@@ -603,5 +603,40 @@ def test_the_command_line_cache_only_run_names_the_first_missing_point(tmp_path,
     rc = main(["nonlinear-references", "--config", "config/dft.yaml", "--cache", str(tmp_path / "cache"),
                "--output", str(out), "--cache-only"])
     line = capsys.readouterr().out.strip().splitlines()[-1]
-    assert rc == 0 and "stopped at the first point the cache lacks, k6 reference" in line
-    assert "nonlinear_k6_" in line and line.endswith("holds nothing")
+    assert rc == 0 and "the first point the cache lacks, k6 reference" in line
+    assert "nonlinear_k6_" in line and "holds nothing" in line
+
+
+def test_a_finer_mesh_check_the_cache_lacks_leaves_the_later_ones(tmp_path):
+    """Cache-only: where the [100] curve's finer-mesh points are missing (CacheMiss), the [111] curve's finer
+    check and the constants' still run and are recorded; the [100] check stays in `left` and the first miss is
+    raised once the record is written. A miss in a main part (the constants) stops the run there."""
+    a0 = equilibrium_lattice_constant(PAPER_TABLE2)
+
+    class Missing(TersoffPoint):
+        def __call__(self, a_A, f, u_A, label):
+            if self.n_k == 8 and label.startswith("uniaxial 100"):
+                raise nd.CacheMiss(f"k8 {label}")
+            return super().__call__(a_A, f, u_A, label)
+
+    kw = dict(n_k=6, conv_tol_grad=1e-6, steps=[0.01, 0.02], shift_A=0.02, n_volumes=5, max_volume_strain=0.06,
+              a_guess_A=a0 * 1.002, bulk_guess_GPa=100.0, p_tol_GPa=1e-4, strains={"100": [0.05], "111": [0.05]},
+              parts=("toec", "100", "111"), check_strains={"100": [0.05], "111": [0.05]}, k_tol_GPa=10.0,
+              k_tol_B_prime=0.1, k_tol_curve_GPa=0.2, fine_n_k=8, runner=lambda s, n, c, g: Missing(n_k=n))
+    with pytest.raises(nd.CacheMiss, match="k8 uniaxial 100"):
+        nd.nonlinear_references(SETTING, tmp_path, tmp_path / "r.json", **kw)
+    rec = json.loads((tmp_path / "r.json").read_text())
+    assert rec["done"][-2:] == ["uniaxial_111_k_check_fine", "toec_k_check_fine"]
+    assert rec["left"] == ["uniaxial_100_k_check_fine"] and "fine" not in rec["uniaxial_100"]
+    assert "k_change_fine_GPa" in rec["toec"] and "fine" in rec["uniaxial_111"]
+
+    class MissingToec(TersoffPoint):
+        def __call__(self, a_A, f, u_A, label):
+            if self.n_k == 6 and label.startswith("toec eta23"):
+                raise nd.CacheMiss(f"k6 {label}")
+            return super().__call__(a_A, f, u_A, label)
+
+    with pytest.raises(nd.CacheMiss, match="k6 toec eta23"):
+        nd.nonlinear_references(SETTING, tmp_path, tmp_path / "s.json",
+                                **{**kw, "runner": lambda s, n, c, g: MissingToec(n_k=n)})
+    assert "uniaxial_100" not in json.loads((tmp_path / "s.json").read_text())["done"]
